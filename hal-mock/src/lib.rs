@@ -1,0 +1,1 @@
+//! Mocked devices for hetform's firmware.

@@ -1,0 +1,1 @@
+//! hetform's integration tests live in `tests/tests/`; this library holds what they share.
