@@ -1,5 +1,23 @@
-//! hetform's host simulator.
+//! `host-sim`: the hetform firmware in a simulated world.
 
-fn main() {
-    println!("host-sim: the simulator lands with its issue");
+use clap::{Parser, Subcommand};
+use host_sim::mrclam;
+
+#[derive(Debug, Parser)]
+#[command(name = "host-sim", version, about = "hetform's host simulator")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Replay the localization filter on the UTIAS MRCLAM dataset; prints one JSON line.
+    Mrclam(mrclam::Args),
+}
+
+fn main() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Mrclam(args) => mrclam::run(&args),
+    }
 }

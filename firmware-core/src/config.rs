@@ -1,0 +1,23 @@
+//! Every capacity of the firmware, in one place: the RAM a configuration needs is known at
+//! compile time from these.
+
+/// Most robots in a team: the formation tables, slot schedule and replay windows are this long.
+pub const MAX_ROBOTS: usize = 64;
+
+/// Most obstacles (static and moving) the avoidance layer tracks at once.
+pub const MAX_OBSTACLES: usize = 16;
+
+/// Most static landmarks in a localization map.
+pub const MAX_LANDMARKS: usize = 32;
+
+/// Most camera sightings handed to one control step.
+pub const MAX_SIGHTINGS: usize = 8;
+
+/// Most radio frames handed to one control step.
+pub const MAX_FRAMES_PER_STEP: usize = 8;
+
+/// Most beams in one range-sensor scan (a 180° laser at 1°: 181).
+pub const MAX_SCAN_BEAMS: usize = 181;
+
+/// Most waypoints of a travel route.
+pub const MAX_WAYPOINTS: usize = 16;

@@ -1,0 +1,1 @@
+//! Motion control for each body: commands that always respect the body's limits.

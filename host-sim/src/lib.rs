@@ -1,0 +1,4 @@
+//! hetform's host simulator, as a library: the binary `host-sim` is a thin CLI over these
+//! modules, and the integration tests call them directly.
+
+pub mod mrclam;
