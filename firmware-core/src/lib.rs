@@ -9,8 +9,10 @@
 
 pub mod avoidance;
 pub mod config;
+pub mod drivers;
 pub mod formation;
 pub mod geometry;
+pub mod hal;
 pub mod localization;
 pub mod motion;
 pub mod rng;
