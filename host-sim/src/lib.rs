@@ -2,3 +2,4 @@
 //! modules, and the integration tests call them directly.
 
 pub mod mrclam;
+pub mod world;
