@@ -173,7 +173,7 @@ impl World {
         let mut out = Vec::new();
         let mut consider =
             |target: SightingTarget, kind: MarkerKind, p: P2, body: Option<usize>, max: f64| {
-                let rel = (p - me.position);
+                let rel = p - me.position;
                 let range = rel.norm();
                 if range > max || range < 1e-6 {
                     return;
