@@ -2,4 +2,5 @@
 //! modules, and the integration tests call them directly.
 
 pub mod mrclam;
+pub mod scenario;
 pub mod world;
