@@ -1,13 +1,177 @@
-//! The position-feedback formation protocol of Section 3: shapes (Definition 3), the
-//! heterogeneous operator (Definition 2), the round-robin protocol (eqs. 10-17), switching and
-//! assignment.
+//! The position-feedback formation protocol of Section 3: shapes (Definition 3,
+//! [`Formation`]), the heterogeneous operator (Definition 2, [`Operator`]), the round-robin
+//! protocol (eqs. 10-17, [`Protocol`]), travel along waypoints ([`Route`]), switching with
+//! least-travel assignment ([`Hungarian`]), and the pure team-level mathematics ([`math`]) that
+//! proves and measures it.
+//!
+//! # The step loop
+//!
+//! The Controller owns one [`Protocol`] per robot and calls [`Protocol::step`] once per control
+//! step with the time, its current estimate and the messages its link accepted; it drives to
+//! `target`, stands still while `hold_still`, and encodes and sends `send`:
+//!
+//! ```
+//! use firmware_core::formation::{Formation, Observation, Protocol, ProtocolConfig};
+//! use firmware_core::geometry::{Pose, Vec2};
+//! use firmware_core::time::{Duration, Instant};
+//! use protocol::{Body, Message, Role, RobotId, Shape};
+//!
+//! // Four robots, one config each (timing the same for all), all starting in a diamond.
+//! let diamond = Formation::new(Shape::Diamond, 4, 1.0)?;
+//! let mut robots: Vec<(Protocol, Pose)> = (0..4u8)
+//!     .map(|i| {
+//!         let cfg = ProtocolConfig::new(RobotId(i), Role::Independent, Body::Wheeled)
+//!             .with_epsilon(0.5)
+//!             .with_period_slots(4);
+//!         let mut p = Protocol::new(cfg).unwrap();
+//!         p.start_in(&diamond, 0.0, 0.5).unwrap();
+//!         (p, Pose::new(3.0 * i as f32, -2.0 * i as f32, 0.0))
+//!     })
+//!     .collect();
+//! let dt = Duration::from_millis(50); // a 20 Hz control step
+//! let mut air: Vec<(RobotId, Message)> = Vec::new(); // last step's frames, heard by all
+//! for step in 0..600 {
+//!     let now = Instant::ZERO + Duration::from_micros(step * dt.micros());
+//!     let mut next_air = Vec::new();
+//!     for (protocol, pose) in robots.iter_mut() {
+//!         let inbox: Vec<_> = air.iter().filter(|(s, _)| *s != protocol.id()).cloned().collect();
+//!         let out = protocol.step(now, &Observation::at(*pose, 0.9), &inbox);
+//!         if let (Some(goal), false) = (out.target, out.hold_still) {
+//!             // A stand-in for the motion layer: at most 0.5 m/s towards the target.
+//!             let d = goal.position() - pose.position();
+//!             let step = d * (0.5 * dt.secs_f32() / d.norm().max(0.5 * dt.secs_f32()));
+//!             pose.x += step.x;
+//!             pose.y += step.y;
+//!         }
+//!         next_air.extend(out.send.into_iter().map(|m| (out.id, m)));
+//!     }
+//!     air = next_air;
+//! }
+//! // In formation: every robot's position minus its offset is the same centre c.
+//! let z: Vec<Vec2> = robots
+//!     .iter()
+//!     .map(|(p, pose)| pose.position() - diamond.offset(p.place_of(p.id()).unwrap()).unwrap())
+//!     .collect();
+//! assert!(z.iter().all(|zi| (zi - z[0]).norm() < 0.01), "{z:?}");
+//! # Ok::<(), Box<dyn core::error::Error>>(())
+//! ```
+//!
+//! # Timing
+//!
+//! Time is cut into **slots** of `slot_length` (T_s), numbered by a team-wide slot counter;
+//! `period_slots` (P, normally the team size N) consecutive slots make a **period**
+//! (Definition 4), period = slot / P. Slot j = slot mod P of each period belongs to the j-th
+//! live robot that holds a formation place, by ascending id (r(t) of eq. 17; slots beyond the
+//! live robots are idle). In its own slot a robot **holds still** for the whole slot and, once
+//! `settle` has passed (time to stop), **broadcasts** its pose once ([`protocol::PoseBroadcast`]:
+//! its physical estimate, q and α; receivers form x̄_r = (1 + α e^(-q)) x_r from the quantised
+//! values, so all compute the same x̄_r). Every other robot, on receiving it, sets its target
+//! (eq. 10, with position feedback)
+//!
+//! x̄_i ← x̄_i + ε((x̄_r - f_r) - (x̄_i - f_i)), x̄_i from its **current** estimate,
+//!
+//! and drives to the physical target x_i = x̄_i / k_i ([`Factor::invert_point`], with its own
+//! current k_i) until the next broadcast: between broadcasts a robot only moves toward its last
+//! target. Whether it got there or not does not matter to the update (position feedback), so
+//! a slot shorter than the travel only slows convergence. The offsets f are the formation's
+//! turned by its heading ψ into the world frame ([`Rotation`]).
+//!
+//! **Slot length and speeds.** In slot t a receiver must move ε|z_r - z_i| ≤ ε D_t, where D_t is
+//! the formation error ([`math::disagreement`]), which shrinks by |1 - ε| per slot. A robot of
+//! top speed v covers v (T_s - settle) per slot, so the ideal dynamics of eq. 16 are followed
+//! exactly once ε D_t ≤ v_min (T_s - settle); before that, robots reach only part of each step
+//! and convergence is slower but still happens (each partial move is a smaller gain). Rules of
+//! thumb: settle ≥ the slowest robot's stopping time plus a radio frame (a few ms on an
+//! nRF24L01+) plus one control step; T_s a few times settle, and such that
+//! v_min (T_s - settle) is about the formation scale. The defaults (T_s = 500 ms, settle =
+//! 100 ms) suit the paper's robots (Aibo ≈ 0.15 m/s, Pioneer ≈ 0.5 m/s) at 0.5-1 m spacing.
+//! A robot holds still one slot in P, so its average speed is at most v (P - 1)/P.
+//!
+//! **Slot clock and drift.** Each robot's slot clock runs from its own `Instant`s and is
+//! **resynchronised on every pose broadcast** it receives: the broadcast carries its slot number
+//! and is sent `settle` after that slot began, so the receiver sets slot `s` to have started at
+//! (receipt - settle). The error is the radio latency plus the receiver's control-step delay
+//! (≤ one step), re-zeroed every slot; between broadcasts the clock drifts by its crystal's ppm
+//! times at most a few slots (microseconds). **Tolerance:** clocks may disagree by anything less
+//! than `settle` without a wrong broadcast (the owner still broadcasts inside the slot everyone
+//! else believes it is in), and by less than `resync_window` slots without losing updates
+//! (broadcasts name their slot, so they are applied whatever the receiver's clock says; a
+//! broadcast farther off than that is ignored, three in a row win: a robot whose own clock
+//! jumped follows the team). A robot that has heard no broadcast yet adopts the first.
+//!
+//! # Travelling in formation
+//!
+//! An independent robot given a [`Route`] ([`Protocol::start_route`]) lets its target slide
+//! along the route's displacement at the route speed v_r, between and across updates; the
+//! dependent robots have no route and follow through the protocol, as the paper's dependent
+//! robots "use the positions of the independent robots as reference". Per slot the independents
+//! move d = v_r T_s; in the team-level model ([`math::drift`]) D_{t+1} ≤ |1 - ε| D_t + d, so
+//!
+//! D_t ≤ |1 - ε|^t D_0 + d (1 - |1 - ε|^t)/(1 - |1 - ε|) ≤ max(D_0, d / (1 - |1 - ε|)).
+//!
+//! With ε = 0.2, T_s = 0.5 s and v_r = 0.1 m/s: D_∞ ≤ 0.25 m. The bound holds while every robot
+//! can follow its targets, which needs the team to move at **the slowest robot's speed**:
+//! v_r ≤ v_min (1 - settle/T_s) (the dependents must cover d per slot, their steady-state
+//! step); a faster route only makes the independents run ahead until the protocol's pull
+//! balances them. An independent's route progress made while it holds still in its own slot is
+//! lost to position feedback, so the team advances at about v_r (P - 1)/P. The route is the path
+//! of the formation's *centre* relative to where it is when the route starts (only its
+//! displacements are used): start it where the team's centre is.
+//! `tests/tests/formation_travel.rs` runs the 25 m corridor distance and checks the bound.
+//!
+//! # Real radios and failures
+//!
+//! - **Loss**: a lost broadcast is no update for that receiver in that slot (its row of the
+//!   slot's matrix is the identity row); see [`math`] for what that does to convergence.
+//! - **Silence**: a robot not heard (pose, heartbeat or command) for more than K =
+//!   `silence_limit` slots drops out of the schedule (the robots after it move up a slot; its
+//!   slot becomes idle at the end of the period); its place is kept, so when it is heard again
+//!   it rejoins where it was. Heartbeats (every `heartbeat_every` slots, with position and
+//!   velocity for avoidance) keep a robot live between its own slots; choose K so that K
+//!   consecutive losses are unlikely (K = 8 at 50 % loss: 0.4 %).
+//! - **Claims**: a dependent robot (no label, [`RobotId::UNASSIGNED`](protocol::RobotId)) listens
+//!   `listen_slots`, then claims the lowest id it has not heard in use with
+//!   [`protocol::SlotClaim`] every slot for `claim_slots` slots; hearing that id in use, or a
+//!   claim for it with a lower nonce, sends it back to listening (with a nonce-dependent
+//!   back-off); otherwise it takes the id. A robot heard for the first time takes its old place,
+//!   or the lowest free one.
+//! - **Switching**: [`Protocol::command`] makes a [`protocol::FormationCommand`] effective
+//!   `switch_lead` periods ahead; the issuer repeats it every slot until then and every robot
+//!   that has it relays it once in its own slot, so the team switches in the same slot even
+//!   when frames are lost. A robot that gets it only after the effective period switches at once
+//!   (commands only move forward: one older than the formation in force is ignored). Robots in
+//!   formation re-send the command in force every `refresh_periods` periods for late joiners.
+//!   Custom formations follow their command as [`protocol::FormationOffsets`], two offsets a frame;
+//!   a robot switches when it has them all.
+//! - **Assignment** on a switch: the least total travel (Hungarian, cost = distance from a
+//!   robot's old place to a new place, both in the world frame about the formation's centre).
+//!   Its inputs are shared: the formation in force (offsets and heading), which id holds which
+//!   place in it, and the new command; so every robot that followed the team computes the same
+//!   assignment, bit for bit. The first formation uses the paper's fixed indices (k-th live id
+//!   at place k). A robot without that history (it joined after the last switch) infers the
+//!   places by the same Hungarian from the x̄ its teammates broadcast: exact for a team in
+//!   formation, whose positions are c + f to within a fraction of the spacing.
+//!
+//! # Cost
+//!
+//! Per step: a scan of the `MAX_ROBOTS` member table to find the slot's owner, one `expf` for
+//! the own factor and one per pose received, a handful of f32 operations per update: O(N),
+//! well inside the step budget. The Hungarian (O(N³), with square roots: about 10⁴ operations
+//! for N = 8) runs only on a switch.
 
 pub mod assign;
 pub mod math;
 pub mod operator;
+pub mod protocol;
+pub mod route;
 pub mod shape;
 
 pub use assign::{AssignError, Hungarian};
 pub use math::MathError;
 pub use operator::{Factor, Operator, OperatorError};
+pub use protocol::{
+    CommandError, ConfigError, MAX_SEND, Observation, Output, Protocol, ProtocolConfig,
+    ProtocolStats,
+};
+pub use route::{Route, RouteError};
 pub use shape::{Formation, FormationError, Rotation};
