@@ -101,23 +101,30 @@
 //!
 //! # Travelling in formation
 //!
-//! An independent robot given a [`Route`] ([`Protocol::start_route`]) lets its target slide
-//! along the route's displacement at the route speed v_r, between and across updates; the
-//! dependent robots have no route and follow through the protocol, as the paper's dependent
-//! robots "use the positions of the independent robots as reference". Per slot the independents
-//! move d = v_r T_s; in the team-level model ([`math::drift`]) D_{t+1} ≤ |1 - ε| D_t + d, so
+//! An independent robot given a [`Route`] ([`Protocol::start_route`], the path of the
+//! formation's **centre**, up to [`MAX_WAYPOINTS`](crate::config::MAX_WAYPOINTS) waypoints, at
+//! speed v_r) navigates its own centre estimate z_i = x̄_i - f_i along it: once per slot, after
+//! the slot's update (or half-way through a slot without one, never in its own slot), it adds to
+//! its target a **route step** of length at most d = v_r T_s towards the route point d ahead of
+//! z_i's projection on the route. The dependent robots have no route and follow through the
+//! protocol, as the paper's dependent robots "use the positions of the independent robots as
+//! reference". At the end of the route the step pulls towards the last waypoint, a fixed point
+//! every robot converges to, so the team comes to rest there.
+//!
+//! **The bound.** In the team-level model a slot is the update of eq. 16 followed by route steps
+//! of at most d for some robots ([`math::drift`]). Pairwise disagreements shrink by |1 - ε| in
+//! the update and grow by at most d in the steps, so D_{t+1} ≤ |1 - ε| D_t + d and
 //!
 //! D_t ≤ |1 - ε|^t D_0 + d (1 - |1 - ε|^t)/(1 - |1 - ε|) ≤ max(D_0, d / (1 - |1 - ε|)).
 //!
-//! With ε = 0.2, T_s = 0.5 s and v_r = 0.1 m/s: D_∞ ≤ 0.25 m. The bound holds while every robot
-//! can follow its targets, which needs the team to move at **the slowest robot's speed**:
-//! v_r ≤ v_min (1 - settle/T_s) (the dependents must cover d per slot, their steady-state
-//! step); a faster route only makes the independents run ahead until the protocol's pull
-//! balances them. An independent's route progress made while it holds still in its own slot is
-//! lost to position feedback, so the team advances at about v_r (P - 1)/P. The route is the path
-//! of the formation's *centre* relative to where it is when the route starts (only its
-//! displacements are used): start it where the team's centre is.
-//! `tests/tests/formation_travel.rs` runs the 25 m corridor distance and checks the bound.
+//! With ε = 0.2, T_s = 0.5 s and v_r = 0.1 m/s: D_∞ ≤ 0.25 m; with ε = 0.5, 0.1 m. The bound is
+//! that of the ideal dynamics, so it holds while every robot can follow its targets: the team
+//! moves at **the slowest robot's speed**, v_r ≤ v_min (1 - settle/T_s) (in steady state every
+//! robot moves about d per slot, and each slot leaves T_s - settle to move); a faster route only
+//! lets the independents run ahead until the pull of the protocol holds them back. The team's
+//! centre advances more slowly than v_r, since the dependents' pull holds the independents back
+//! and each robot holds still one slot in P; `tests/tests/formation_travel.rs` measures it on the
+//! corridor run's 25 m and checks the bound at every slot.
 //!
 //! # Real radios and failures
 //!

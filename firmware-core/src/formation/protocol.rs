@@ -366,9 +366,12 @@ enum Claim {
 #[derive(Debug, Clone)]
 struct Travel {
     route: Route,
-    speed: f32,
+    /// Most route displacement per slot, d = v_r T_s.
+    step: f32,
+    /// Arc length reached so far (never decreases).
     progress: f32,
-    last: Instant,
+    /// The slot whose route step has been taken.
+    applied: Option<u32>,
 }
 
 /// One robot's end of the formation protocol. See the [module doc](crate::formation).
@@ -384,8 +387,8 @@ pub struct Protocol {
     members: [Member; MAX_ROBOTS],
     active: Option<Active>,
     pending: Option<Pending>,
-    /// Target in x̄ space, and the route progress when it was set.
-    base: Option<(Vec2, f32)>,
+    /// Target in x̄ space.
+    base: Option<Vec2>,
     travel: Option<Travel>,
     halted: bool,
     last_poll_slot: Option<u32>,
@@ -486,7 +489,7 @@ impl Protocol {
 
     /// The target in x̄ space (before the inverse operator), if any.
     pub fn target_bar(&self) -> Option<Vec2> {
-        self.base.map(|(b, s0)| b + self.route_shift(s0))
+        self.base
     }
 
     /// The team slot at `now` by this robot's clock.
@@ -542,51 +545,59 @@ impl Protocol {
         factor_of(alpha_code(self.cfg.alpha), validity_code(obs.validity))
     }
 
-    fn route_progress(&self) -> f32 {
-        self.travel.as_ref().map_or(0.0, |t| t.progress)
-    }
-
-    fn route_shift(&self, since: f32) -> Vec2 {
-        match (&self.travel, self.cfg.role) {
-            (Some(t), Role::Independent) => t.route.at(t.progress) - t.route.at(since),
-            _ => Vec2::zeros(),
+    /// The route's contribution in one slot for an independent robot whose centre estimate is
+    /// `z` = x̄ - f: towards the route point d ahead of z's projection, at most d long, once per
+    /// slot (zero for dependent robots, without a route, halted, or already taken this slot).
+    fn route_step(&mut self, z: Vec2, slot: u32) -> Vec2 {
+        if self.cfg.role != Role::Independent || self.halted {
+            return Vec2::zeros();
+        }
+        let Some(t) = self.travel.as_mut() else {
+            return Vec2::zeros();
+        };
+        if t.applied.is_some_and(|a| a >= slot) || !(z.x.is_finite() && z.y.is_finite()) {
+            return Vec2::zeros();
+        }
+        t.applied = Some(slot);
+        t.progress = t.progress.max(t.route.project(z)).min(t.route.length());
+        let carrot = t.route.at(t.progress + t.step);
+        let d = carrot - z;
+        let n = d.norm();
+        if n > t.step && n > 0.0 {
+            d * (t.step / n)
+        } else {
+            d
         }
     }
 
     /// Starts carrying the formation along `route` at `speed` m/s (independent robots; a
-    /// dependent robot ignores it): from now on the target slides along the route's
-    /// displacement. Speed is clamped to [0, 8] m/s; NaN stops.
-    pub fn start_route(&mut self, now: Instant, route: Route, speed: f32) {
+    /// dependent robot ignores it). The route is the path of the formation's centre: once per
+    /// slot the robot adds to its target a step of at most d = speed · slot_length towards the
+    /// route point d ahead of where its own centre estimate x̄_i - f_i projects. At the route's
+    /// end the step pulls to the last waypoint, so the team comes to rest there.
+    /// Speed is clamped to [0, 8] m/s; NaN stops.
+    pub fn start_route(&mut self, route: Route, speed: f32) {
         let speed = if speed.is_nan() {
             0.0
         } else {
             speed.clamp(0.0, 8.0)
         };
-        // Rebase the target on the new route's start.
-        if let Some(target) = self.target_bar() {
-            self.base = Some((target, 0.0));
-        }
         self.travel = Some(Travel {
             route,
-            speed,
+            step: speed * self.cfg.slot_length.secs_f32(),
             progress: 0.0,
-            last: now,
+            applied: None,
         });
     }
 
     /// Stops travelling (the target stays where it is).
     pub fn stop_route(&mut self) {
-        if let Some(target) = self.target_bar() {
-            self.base = Some((target, 0.0));
-        }
         self.travel = None;
     }
 
-    /// Whether a route is being followed and not finished.
-    pub fn travelling(&self) -> bool {
-        self.travel
-            .as_ref()
-            .is_some_and(|t| t.progress < t.route.length())
+    /// Arc length along the route reached by this robot's centre estimate (0 without a route).
+    pub fn route_progress(&self) -> f32 {
+        self.travel.as_ref().map_or(0.0, |t| t.progress)
     }
 
     /// Issues a formation switch: `formation` at `heading` with gain `epsilon`, effective
@@ -812,7 +823,6 @@ impl Protocol {
         }
         m.applied = Some(theirs);
         let place_r = m.place;
-        self.advance_route(now);
         let Some(active) = self.active.as_ref() else {
             return;
         };
@@ -833,8 +843,9 @@ impl Protocol {
         // Eq. 10 with position feedback: x̄_i from the current estimate.
         let x_bar_i = self.own_factor(obs).apply_point(obs.estimate.position());
         let new = x_bar_i + ((x_bar_r - f_r) - (x_bar_i - f_i)) * active.epsilon;
+        let new = new + self.route_step(new - f_i, theirs);
         if new.x.is_finite() && new.y.is_finite() {
-            self.base = Some((new, self.route_progress()));
+            self.base = Some(new);
             self.stats.updates = self.stats.updates.saturating_add(1);
         }
     }
@@ -899,17 +910,6 @@ impl Protocol {
         self.claim = Some(Claim::Listening {
             until: slot.saturating_add(1 + self.cfg.nonce % 4),
         });
-    }
-
-    fn advance_route(&mut self, now: Instant) {
-        let halted = self.halted;
-        if let Some(t) = self.travel.as_mut() {
-            let dt = (now - t.last).secs_f32().max(0.0);
-            t.last = now;
-            if !halted {
-                t.progress = (t.progress + t.speed * dt).min(t.route.length());
-            }
-        }
     }
 
     /// Whether the switch to `pending` is due in `period`, and its formation when it is.
@@ -1076,7 +1076,6 @@ impl Protocol {
     pub fn poll(&mut self, now: Instant, obs: &Observation) -> Output {
         let slot = self.slot_at(now);
         let new_slot = self.last_poll_slot != Some(slot);
-        self.advance_route(now);
         let switched = self.switch_if_due(slot);
         let mut send: heapless::Vec<Message, MAX_SEND> = heapless::Vec::new();
         if new_slot {
@@ -1108,10 +1107,23 @@ impl Protocol {
         // Without a place there is nothing to drive to; with one, start from where we are.
         let placed = self.place_of(self.id).is_some();
         if placed && self.base.is_none() && obs.estimate.is_finite() {
-            self.base = Some((
-                k.apply_point(obs.estimate.position()),
-                self.route_progress(),
-            ));
+            self.base = Some(k.apply_point(obs.estimate.position()));
+        }
+        // A slot without an update (idle, lost, or nobody's) still carries the route, from
+        // where the robot is, half-way through the slot; never in its own slot (it holds still).
+        let half = self.slot_start(slot) + Duration::from_micros(self.cfg.slot_length.micros() / 2);
+        if placed && !mine && now >= half && obs.estimate.is_finite() {
+            let f_i = self.active.as_ref().and_then(|a| {
+                self.place_of(self.id)
+                    .and_then(|p| a.formation.world_offset(p, &a.rotation))
+            });
+            if let Some(f_i) = f_i {
+                let x_bar = k.apply_point(obs.estimate.position());
+                let d = self.route_step(x_bar - f_i, slot);
+                if d != Vec2::zeros() {
+                    self.base = Some(x_bar + d);
+                }
+            }
         }
         let heading = self
             .active

@@ -83,6 +83,28 @@ impl Route {
         self.points.last().copied().unwrap_or_else(Vec2::zeros)
     }
 
+    /// The arc length of the route point nearest `p` (the first of equally near ones; 0 for a
+    /// NaN point).
+    pub fn project(&self, p: Vec2) -> f32 {
+        let mut best = (f32::INFINITY, 0.0);
+        let mut start = 0.0;
+        for w in self.points.windows(2) {
+            let seg = w[1] - w[0];
+            let len2 = seg.norm_squared();
+            let t = if len2 > 0.0 {
+                ((p - w[0]).dot(&seg) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let d = (w[0] + seg * t - p).norm_squared();
+            if d < best.0 {
+                best = (d, start + t * libm::sqrtf(len2));
+            }
+            start += libm::sqrtf(len2);
+        }
+        best.1
+    }
+
     /// Direction of travel at arc length `s`, radians (the last segment's past the end); `None`
     /// for a route of one point or only zero-length segments.
     pub fn heading_at(&self, s: f32) -> Option<f32> {
@@ -121,6 +143,9 @@ mod tests {
         assert_eq!(r.at(12.0), Vec2::new(10.0, 2.0));
         assert_eq!(r.at(100.0), Vec2::new(10.0, 5.0));
         assert_eq!(r.at(f32::NAN), Vec2::new(0.0, 0.0));
+        assert_eq!(r.project(Vec2::new(3.0, 1.0)), 3.0);
+        assert_eq!(r.project(Vec2::new(12.0, 3.0)), 13.0);
+        assert_eq!(r.project(Vec2::new(-5.0, 0.0)), 0.0);
         assert_eq!(r.heading_at(1.0), Some(0.0));
         assert_eq!(r.heading_at(14.0), Some(core::f32::consts::FRAC_PI_2));
         assert_eq!(Route::new(&[Vec2::zeros()]).unwrap().heading_at(0.0), None);
