@@ -88,16 +88,21 @@
 //! A robot holds still one slot in P, so its average speed is at most v (P - 1)/P.
 //!
 //! **Slot clock and drift.** Each robot's slot clock runs from its own `Instant`s and is
-//! **resynchronised on every pose broadcast** it receives: the broadcast carries its slot number
-//! and is sent `settle` after that slot began, so the receiver sets slot `s` to have started at
-//! (receipt - settle). The error is the radio latency plus the receiver's control-step delay
-//! (≤ one step), re-zeroed every slot; between broadcasts the clock drifts by its crystal's ppm
-//! times at most a few slots (microseconds). **Tolerance:** clocks may disagree by anything less
-//! than `settle` without a wrong broadcast (the owner still broadcasts inside the slot everyone
-//! else believes it is in), and by less than `resync_window` slots without losing updates
-//! (broadcasts name their slot, so they are applied whatever the receiver's clock says; a
-//! broadcast farther off than that is ignored, three in a row win: a robot whose own clock
-//! jumped follows the team). A robot that has heard no broadcast yet adopts the first.
+//! **resynchronised from the pose broadcasts** it receives: a broadcast carries its slot number
+//! and is sent `settle` after that slot began, so slot s began no later than (receipt - settle).
+//! Latency (the radio, the sender's and the receiver's control steps) only ever makes a frame
+//! look late, so a robot moves its clock *forward* to any broadcast that shows the sender ahead
+//! of it, ignores one that looks late by less than `settle` (latency), and moves back to one
+//! later than that (its own clock is ahead). Resynchronising on every frame instead would let
+//! every slot stretch by the latency, team-wide (measured: 10 % at 20 Hz control with 0.5 s
+//! slots). So the team follows its fastest clock, and two robots' slot boundaries differ by less
+//! than `settle` plus the drift over a few slots (100 ppm over 8 slots of 0.5 s: 0.4 ms).
+//! **Tolerance:** boundaries that differ by less than `settle` never give a broadcast outside
+//! the slot its receivers believe in; up to `resync_window` slots of disagreement lose no
+//! update (broadcasts name their slot, so they are applied whatever the receiver's clock says);
+//! a broadcast farther off is ignored, three in a row win (a robot whose own clock jumped
+//! follows the team). A robot that has heard no broadcast yet adopts the first.
+//! **Requirement:** settle > radio latency + 2 control steps (e.g. 100 ms at 20 Hz).
 //!
 //! # Travelling in formation
 //!

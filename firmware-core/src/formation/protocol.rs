@@ -803,10 +803,17 @@ impl Protocol {
             }
         }
         self.out_of_window = 0;
-        // Resynchronise: the sender broadcast `settle` after its slot began.
-        self.clock_base = now - self.cfg.settle;
-        self.slot_base = theirs;
-        if !self.synced || theirs != mine {
+        // Resynchronise: the sender broadcast `settle` after its slot began, so slot `theirs`
+        // began at most at (now - settle); radio latency and both robots' control steps only
+        // make a frame look late. So: a frame that shows the sender's clock *ahead* of ours
+        // always moves ours forward; one that looks late by less than `settle` is latency and
+        // changes nothing (else every slot would stretch by the latency, team-wide); one later
+        // than that means our clock runs ahead, and we follow the sender.
+        let observed = now - self.cfg.settle;
+        let error = observed.micros() - self.slot_start(theirs).micros();
+        if !self.synced || error < 0 || error > self.cfg.settle.micros() {
+            self.clock_base = observed;
+            self.slot_base = theirs;
             self.stats.resyncs = self.stats.resyncs.saturating_add(1);
         }
         self.synced = true;
@@ -924,6 +931,9 @@ impl Protocol {
         let Some(formation) = p.complete() else {
             return false; // custom offsets still missing: switch late, when they arrive
         };
+        if self.active.is_none() && self.team_in_formation(slot) && !self.heard_everyone(slot) {
+            return false; // a joiner infers the places: wait for a period of broadcasts
+        }
         let command = p.command;
         let rotation = Rotation::new(command.heading.rad());
         self.assign(&formation, &rotation, slot);
@@ -936,6 +946,22 @@ impl Protocol {
         self.pending = None;
         self.stats.switches = self.stats.switches.saturating_add(1);
         true
+    }
+
+    /// Whether teammates have been broadcasting poses lately (they hold a formation).
+    fn team_in_formation(&self, slot: u32) -> bool {
+        self.last_pose_heard
+            .is_some_and(|h| slot.saturating_sub(h) <= self.cfg.silence_limit)
+    }
+
+    /// Whether every live teammate's pose was heard within the last period.
+    fn heard_everyone(&self, slot: u32) -> bool {
+        let window = self.cfg.period_slots as u32 + 1;
+        self.members.iter().enumerate().all(|(id, m)| {
+            id == self.id.index()
+                || !self.live(id, slot)
+                || m.applied.is_some_and(|a| slot.saturating_sub(a) <= window)
+        })
     }
 
     /// Places for a new formation. Shared information, the same on every robot that followed
@@ -971,10 +997,7 @@ impl Protocol {
                     *o = Some(r);
                 }
             }
-        } else if self
-            .last_pose_heard
-            .is_some_and(|h| slot.saturating_sub(h) <= self.cfg.silence_limit)
-        {
+        } else if self.team_in_formation(slot) {
             // Joining a team already in formation: infer its places from where it is.
             self.infer(new, rotation, slot, &mut rows, &mut out);
         } else {
@@ -1010,8 +1033,7 @@ impl Protocol {
         }
     }
 
-    /// Hungarian between the robots heard (their last x̄, about their centre) and the places;
-    /// twice, re-estimating the centre from the first assignment (robust to empty places).
+    /// Hungarian between the robots heard (their last broadcast x̄) and the places.
     fn infer(
         &mut self,
         new: &Formation,
@@ -1020,21 +1042,26 @@ impl Protocol {
         rows: &mut heapless::Vec<u8, MAX_ROBOTS>,
         out: &mut [Option<usize>; MAX_ROBOTS],
     ) {
-        let mut sum = Vec2::zeros();
         for (id, m) in self.members.iter().enumerate() {
-            if let Some(x) = m.x_bar
-                && id != self.id.index()
-                && self.live(id, slot)
-            {
+            if m.x_bar.is_some() && id != self.id.index() && self.live(id, slot) {
                 let _ = rows.push(id as u8);
-                sum += x;
             }
         }
-        if rows.is_empty() {
+        let Some(anchor) = rows
+            .first()
+            .and_then(|&id| self.members.get(id as usize))
+            .and_then(|m| m.x_bar)
+        else {
             return;
-        }
-        let mut centre = sum / rows.len() as f32;
-        for _ in 0..2 {
+        };
+        // The centre c is unknown (places may be empty): anchor the first robot heard on each
+        // place in turn, c = x̄_0 - f_p, and keep the assignment of least total residual. For a
+        // team in formation the right anchor leaves residuals of almost zero and any wrong one
+        // at least a spacing. N Hungarians: O(N⁴), once, when a robot joins.
+        let mut best = f32::INFINITY;
+        let mut trial = [None; MAX_ROBOTS];
+        for p in 0..new.len() {
+            let centre = anchor - new.world_offset(p, rotation).unwrap_or_else(Vec2::zeros);
             let members = &self.members;
             let cost = |r: usize, c: usize| {
                 let x = rows
@@ -1045,29 +1072,15 @@ impl Protocol {
                 let f = new.world_offset(c, rotation).unwrap_or_else(Vec2::zeros);
                 (x - centre - f).norm()
             };
-            if self
+            match self
                 .hungarian
-                .solve(rows.len(), new.len(), cost, out)
-                .is_err()
+                .solve(rows.len(), new.len(), cost, &mut trial)
             {
-                *out = [None; MAX_ROBOTS];
-                return;
-            }
-            let mut s = Vec2::zeros();
-            let mut n = 0.0;
-            for (r, o) in out.iter().enumerate().take(rows.len()) {
-                if let (Some(c), Some(x)) = (
-                    o,
-                    rows.get(r)
-                        .and_then(|&id| self.members.get(id as usize))
-                        .and_then(|m| m.x_bar),
-                ) {
-                    s += x - new.world_offset(*c, rotation).unwrap_or_else(Vec2::zeros);
-                    n += 1.0;
+                Ok(total) if total < best => {
+                    best = total;
+                    *out = trial;
                 }
-            }
-            if n > 0.0 {
-                centre = s / n;
+                _ => {}
             }
         }
     }
