@@ -124,12 +124,16 @@
 //!
 //! With ε = 0.2, T_s = 0.5 s and v_r = 0.1 m/s: D_∞ ≤ 0.25 m; with ε = 0.5, 0.1 m. The bound is
 //! that of the ideal dynamics, so it holds while every robot can follow its targets: the team
-//! moves at **the slowest robot's speed**, v_r ≤ v_min (1 - settle/T_s) (in steady state every
-//! robot moves about d per slot, and each slot leaves T_s - settle to move); a faster route only
+//! moves at **the slowest robot's speed**, v_r ≤ k v_min (1 - settle/T_s) (in steady state every
+//! robot moves about d per slot in x̄ space, each slot leaves T_s - settle to move, and a robot
+//! of operator factor k covers k times its physical distance in x̄ space); a faster route only
 //! lets the independents run ahead until the pull of the protocol holds them back. The team's
-//! centre advances more slowly than v_r, since the dependents' pull holds the independents back
-//! and each robot holds still one slot in P; `tests/tests/formation_travel.rs` measures it on the
-//! corridor run's 25 m and checks the bound at every slot.
+//! centre advances more slowly than v_r: over a period the consensus moves the mean z by about
+//! nothing, and only the N_ind independents step (not in their own slot), so the centre moves at
+//! about v_r (N_ind/N)(P - 1)/P (a little more, measured: broadcasts from the robots ahead pull
+//! the mean forward). `tests/tests/formation_travel.rs` measures it on the corridor run's 25 m
+//! (4 robots, 2 independent: 0.034 m/s predicted, 0.045 measured, against the paper's
+//! 25 m in 100-120 s) and checks the bound at every broadcast.
 //!
 //! # Real radios and failures
 //!
