@@ -2,6 +2,9 @@
 //! eq. 21 against the iteration, Theorem 1 both ways, the exact |1 - ε| contraction of every
 //! pair, ε = 1 in one slot, the paper's 50-robot circle, loss, a robot that dies, travel.
 
+// Matrix-style index loops read as the equations do.
+#![allow(clippy::needless_range_loop)]
+
 use firmware_core::formation::{Formation, Operator, math};
 use firmware_core::rng::Rng;
 use nalgebra::{DMatrix, Vector2};
@@ -12,12 +15,7 @@ type V = Vector2<f64>;
 
 fn random_team(rng: &mut Rng, n: usize, spread: f64) -> Vec<V> {
     (0..n)
-        .map(|_| {
-            V::new(
-                rng.uniform() as f64 * spread,
-                rng.uniform() as f64 * spread,
-            )
-        })
+        .map(|_| V::new(rng.uniform() as f64 * spread, rng.uniform() as f64 * spread))
         .collect()
 }
 
@@ -71,8 +69,7 @@ fn eq_21_closed_form_matches_the_iteration() {
             }
             // The product form A_t = (1-ε)^t I + 1 v_tᵀ (module doc of `math`).
             let scalar = math::product_form(eps, (1..=t).map(|s| math::broadcaster(s, n)), &mut v);
-            let pf = DMatrix::identity(n, n) * scalar
-                + DMatrix::from_fn(n, n, |_, j| v[j]);
+            let pf = DMatrix::identity(n, n) * scalar + DMatrix::from_fn(n, n, |_, j| v[j]);
             assert!((&pf - &a).abs().max() < 1e-12, "product form at t={t}");
             assert!((scalar - (1.0 - eps).powi(t as i32)).abs() < 1e-12);
         }
@@ -98,7 +95,10 @@ fn one_period_has_eigenvalues_one_and_one_minus_epsilon_to_the_n() {
             let mut w = nalgebra::DVector::zeros(n);
             w[j] = v[0];
             w[0] = -v[j];
-            assert!((&a * &w - &w * small).abs().max() < 1e-12, "n={n} eps={eps} w_{j}");
+            assert!(
+                (&a * &w - &w * small).abs().max() < 1e-12,
+                "n={n} eps={eps} w_{j}"
+            );
         }
         // And 1 is an eigenvector for 1: a common translation is never corrected.
         let one = nalgebra::DVector::from_element(n, 1.0);
@@ -267,8 +267,10 @@ fn lossy_run(n: usize, eps: f64, loss: f32, seed: u64, cap: u64) -> Option<u64> 
     let mut x = random_team(&mut rng, n, 10.0);
     let d0 = math::disagreement(&x, &f);
     for t in 1..=cap {
-        math::slot_lossy(&mut x, &f, math::broadcaster(t, n), eps, |_| rng.uniform() >= loss)
-            .unwrap();
+        math::slot_lossy(&mut x, &f, math::broadcaster(t, n), eps, |_| {
+            rng.uniform() >= loss
+        })
+        .unwrap();
         if math::disagreement(&x, &f) <= 1e-3 * d0 {
             return Some(t);
         }
@@ -287,7 +289,10 @@ fn converges_with_twenty_and_fifty_percent_loss() {
             println!("loss {loss}, N = {n}, ε = 0.2: slots to 1e-3 = {runs:?}");
             // Lossless is 31 slots; a receiver that misses with probability p updates at rate
             // (1-p): expect about 31/(1-p) slots, far below this cap.
-            assert!(worst < (31.0 / (1.0 - loss as f64) * 4.0) as u64, "{runs:?}");
+            assert!(
+                worst < (31.0 / (1.0 - loss as f64) * 4.0) as u64,
+                "{runs:?}"
+            );
         }
     }
 }
@@ -324,7 +329,11 @@ fn a_robot_that_dies_mid_run_is_dropped_and_the_rest_converge() {
     assert_eq!(x[dead], frozen);
     // The survivors still shrink by exactly 0.7 per slot among themselves.
     let want = 0.7f64.powi(60) * d_before;
-    assert!((d_live(&x) - want).abs() < 1e-9 * d_before, "{} vs {want}", d_live(&x));
+    assert!(
+        (d_live(&x) - want).abs() < 1e-9 * d_before,
+        "{} vs {want}",
+        d_live(&x)
+    );
 }
 
 #[test]

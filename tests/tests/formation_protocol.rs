@@ -266,3 +266,86 @@ fn a_late_joiner_infers_the_places() {
     }
     assert!(sim.disagreement(0) < 0.01, "{}", sim.disagreement(0));
 }
+
+mod robustness {
+    use firmware_core::formation::{Observation, Protocol, ProtocolConfig};
+    use firmware_core::geometry::Pose;
+    use firmware_core::time::Instant;
+    use proptest::prelude::*;
+    use protocol::*;
+
+    fn any_message() -> impl Strategy<Value = Message> {
+        (
+            any::<u32>(),
+            -1_000_000i32..1_000_000,
+            -1_000_000i32..1_000_000,
+            any::<u8>(),
+            -127i8..=127,
+            0u8..9,
+            any::<u8>(),
+            any::<u32>(),
+        )
+            .prop_map(|(slot, x, y, q, a, shape, members, period)| {
+                let shapes = [
+                    Shape::Line,
+                    Shape::Column,
+                    Shape::Circle,
+                    Shape::Rectangle,
+                    Shape::Diamond,
+                    Shape::Triangle,
+                    Shape::Wedge,
+                    Shape::Grid,
+                    Shape::Custom,
+                ];
+                match slot % 4 {
+                    0 => Message::Pose(PoseBroadcast {
+                        slot: Slot(slot / 4 % 64),
+                        x: Coord::from_code(x).unwrap(),
+                        y: Coord::from_code(y).unwrap(),
+                        theta: Angle::ZERO,
+                        validity: Validity::from_code(q),
+                        alpha: Alpha::from_code(a).unwrap(),
+                        uncertainty: PoseUncertainty::UNKNOWN,
+                    }),
+                    1 => Message::Formation(FormationCommand {
+                        id: q,
+                        shape: shapes[shape as usize],
+                        scale: Length::from_code((x.unsigned_abs()) % 2_000_000).unwrap(),
+                        heading: Angle::ZERO,
+                        gain: Gain::from_code(1 + (y.unsigned_abs() % 1999) as u16).unwrap(),
+                        effective_period: Period(period % 8),
+                        members,
+                    }),
+                    2 => Message::SlotClaim(SlotClaim {
+                        nonce: period,
+                        slot: Slot(slot),
+                        wanted: RobotId(members),
+                        role: Role::Dependent,
+                        body: Body::Legged,
+                    }),
+                    _ => Message::Event(TeamEvent {
+                        slot: Slot(slot),
+                        kind: EventKind::Halt,
+                    }),
+                }
+            })
+    }
+
+    proptest! {
+        /// Whatever authenticated teammates send, nothing panics and no NaN reaches a target.
+        #[test]
+        fn arbitrary_messages_never_panic(
+            msgs in proptest::collection::vec((any::<u8>(), any_message(), 0i64..10_000_000), 1..40),
+        ) {
+            let cfg = ProtocolConfig::new(RobotId(1), Role::Independent, Body::Wheeled).with_period_slots(8);
+            let mut p = Protocol::new(cfg).unwrap();
+            let obs = Observation::at(Pose::new(1.0, 1.0, 0.0), 0.5);
+            for (sender, m, t) in msgs {
+                let now = Instant::from_micros(t);
+                p.handle(now, &obs, RobotId(sender), &m);
+                let out = p.poll(now, &obs);
+                prop_assert!(out.target.is_none_or(|t| t.is_finite()));
+            }
+        }
+    }
+}

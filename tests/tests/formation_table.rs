@@ -12,6 +12,9 @@
 //! reading order) against the least-travel assignment: the static cost Σ |f_old - f_new| and
 //! the path length actually driven (sum over slots and robots of |x̄(t) - x̄(t-1)|) to 1e-6.
 
+// Matrix-style index loops read as the equations do.
+#![allow(clippy::needless_range_loop)]
+
 use firmware_core::formation::{Formation, Hungarian, math};
 use firmware_core::rng::Rng;
 use nalgebra::Vector2;
@@ -45,7 +48,7 @@ fn slots_to_converge(n: usize, eps: f64, loss: f32, seed: u64) -> Option<u64> {
         })
         .unwrap();
         let e = math::disagreement(&x, &f) / d0;
-        if !(e <= 1e-3) {
+        if e.is_nan() || e > 1e-3 {
             last_above = t;
         }
         // Far below, and (for ε ≤ 1, or without loss) D never grows again: stop early.

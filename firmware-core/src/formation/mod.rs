@@ -63,7 +63,7 @@
 //! (Definition 4), period = slot / P. Slot j = slot mod P of each period belongs to the j-th
 //! live robot that holds a formation place, by ascending id (r(t) of eq. 17; slots beyond the
 //! live robots are idle). In its own slot a robot **holds still** for the whole slot and, once
-//! `settle` has passed (time to stop), **broadcasts** its pose once ([`protocol::PoseBroadcast`]:
+//! `settle` has passed (time to stop), **broadcasts** its pose once ([`protocol::PoseBroadcast`](::protocol::PoseBroadcast):
 //! its physical estimate, q and α; receivers form x̄_r = (1 + α e^(-q)) x_r from the quantised
 //! values, so all compute the same x̄_r). Every other robot, on receiving it, sets its target
 //! (eq. 10, with position feedback)
@@ -145,19 +145,19 @@
 //!   it rejoins where it was. Heartbeats (every `heartbeat_every` slots, with position and
 //!   velocity for avoidance) keep a robot live between its own slots; choose K so that K
 //!   consecutive losses are unlikely (K = 8 at 50 % loss: 0.4 %).
-//! - **Claims**: a dependent robot (no label, [`RobotId::UNASSIGNED`](protocol::RobotId)) listens
+//! - **Claims**: a dependent robot (no label, [`RobotId::UNASSIGNED`](::protocol::RobotId)) listens
 //!   `listen_slots`, then claims the lowest id it has not heard in use with
-//!   [`protocol::SlotClaim`] every slot for `claim_slots` slots; hearing that id in use, or a
+//!   [`protocol::SlotClaim`](::protocol::SlotClaim) every slot for `claim_slots` slots; hearing that id in use, or a
 //!   claim for it with a lower nonce, sends it back to listening (with a nonce-dependent
 //!   back-off); otherwise it takes the id. A robot heard for the first time takes its old place,
 //!   or the lowest free one.
-//! - **Switching**: [`Protocol::command`] makes a [`protocol::FormationCommand`] effective
+//! - **Switching**: [`Protocol::command`] makes a [`protocol::FormationCommand`](::protocol::FormationCommand) effective
 //!   `switch_lead` periods ahead; the issuer repeats it every slot until then and every robot
 //!   that has it relays it once in its own slot, so the team switches in the same slot even
 //!   when frames are lost. A robot that gets it only after the effective period switches at once
 //!   (commands only move forward: one older than the formation in force is ignored). Robots in
 //!   formation re-send the command in force every `refresh_periods` periods for late joiners.
-//!   Custom formations follow their command as [`protocol::FormationOffsets`], two offsets a frame;
+//!   Custom formations follow their command as [`protocol::FormationOffsets`](::protocol::FormationOffsets), two offsets a frame;
 //!   a robot switches when it has them all.
 //! - **Assignment** on a switch: the least total travel (Hungarian, cost = distance from a
 //!   robot's old place to a new place, both in the world frame about the formation's centre).

@@ -1324,3 +1324,57 @@ impl Protocol {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: ProtocolConfig = ProtocolConfig::new(RobotId(0), Role::Independent, Body::Wheeled);
+    const VALID: Result<(), ConfigError> = BASE.validate();
+
+    #[test]
+    fn config_validates_every_field() {
+        assert_eq!(VALID, Ok(()));
+        let cases = [
+            (BASE.with_epsilon(0.0), ConfigError::BadGain),
+            (BASE.with_epsilon(2.0), ConfigError::BadGain),
+            (BASE.with_epsilon(f32::NAN), ConfigError::BadGain),
+            (BASE.with_alpha(1.0), ConfigError::BadAlpha),
+            (
+                BASE.with_slot(Duration::from_millis(100), Duration::from_millis(100)),
+                ConfigError::BadSlot,
+            ),
+            (BASE.with_period_slots(0), ConfigError::BadPeriod),
+            (BASE.with_silence_limit(0), ConfigError::BadSilenceLimit),
+            (
+                ProtocolConfig::new(RobotId(64), Role::Independent, Body::Wheeled),
+                ConfigError::BadId,
+            ),
+        ];
+        for (cfg, err) in cases {
+            assert_eq!(cfg.validate(), Err(err));
+            assert_eq!(Protocol::new(cfg).err(), Some(err));
+        }
+    }
+
+    #[test]
+    fn hostile_values_never_reach_the_target() {
+        let mut p = Protocol::new(BASE).unwrap();
+        let f = Formation::new(Shape::Line, 3, 1.0).unwrap();
+        p.start_in(&f, 0.0, 0.5).unwrap();
+        let bad = Observation::at(Pose::new(f32::NAN, f32::INFINITY, 0.0), f32::NAN);
+        let out = p.poll(Instant::ZERO, &bad);
+        assert!(out.target.is_none_or(|t| t.is_finite()));
+        let good = Observation::at(Pose::new(1.0, 2.0, 0.0), 2.0);
+        let out = p.poll(Instant::from_millis(10), &good);
+        assert!(out.target.is_some_and(|t| t.is_finite()));
+        assert_eq!(
+            p.command(Instant::ZERO, &f, f32::NAN, 0.5),
+            Err(CommandError::BadHeading)
+        );
+        assert_eq!(
+            p.command(Instant::ZERO, &f, 0.0, 2.5),
+            Err(CommandError::BadGain)
+        );
+    }
+}
