@@ -1,0 +1,1012 @@
+//! The particle filter (eqs. 1 to 4 of the paper): static storage, f32, a seeded PRNG of its own.
+
+use super::belief::{BeliefSummary, Covariance2, TeammateBelief};
+use super::fastmath;
+use super::map::{Bounds, LandmarkMap};
+use crate::geometry::{Pose, Vec2};
+use crate::rng::Rng;
+use crate::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget};
+use crate::time::Instant;
+use core::fmt;
+use protocol::RobotId;
+
+/// Odometry noise (the motion model of eq. 2): Thrun's α₁..α₄ (*Probabilistic Robotics*,
+/// `sample_motion_model_odometry`), with a sideways term for legged robots (AMCL's omni model)
+/// and an optional random-walk term.
+///
+/// For one odometry step of translation t = |(dx, dy)| and rotation r = |dθ|, the variances are
+///
+/// ```text
+/// σ²_rot    = rot_rot·r²    + rot_trans·t²  + rot_walk·t
+/// σ²_along  = trans_trans·t² + trans_rot·r² + trans_walk·t
+/// σ²_across = strafe_trans·t² + trans_rot·r² + trans_walk·t
+/// ```
+///
+/// "along" is the direction of the step's translation, "across" perpendicular to it (a wheeled
+/// robot slipping sideways, a legged one mis-stepping). The squared terms are Thrun's: their
+/// total over a path depends on how finely it is cut into steps. The `*_walk` terms are variance
+/// per metre travelled and do not, so they are the ones to use when the control rate varies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionNoise {
+    /// α₁: heading variance per squared radian turned.
+    pub rot_rot: f32,
+    /// α₂: heading variance (rad²) per squared metre travelled.
+    pub rot_trans: f32,
+    /// α₃: along-track variance per squared metre travelled.
+    pub trans_trans: f32,
+    /// α₄: along- and cross-track variance (m²) per squared radian turned.
+    pub trans_rot: f32,
+    /// Cross-track variance per squared metre travelled (AMCL's α₅).
+    pub strafe_trans: f32,
+    /// Along- and cross-track variance per metre travelled, m²/m.
+    pub trans_walk: f32,
+    /// Heading variance per metre travelled, rad²/m.
+    pub rot_walk: f32,
+}
+
+/// The noise of one kind of sighting: σ_range = `range_sigma_m + range_sigma_rel · range`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorNoise {
+    /// Range standard deviation at zero range, metres.
+    pub range_sigma_m: f32,
+    /// Range standard deviation growth per metre of range.
+    pub range_sigma_rel: f32,
+    /// Bearing standard deviation, radians.
+    pub bearing_sigma_rad: f32,
+    /// Longest range at which this kind of sighting is trusted, metres; longer ones are
+    /// rejected ([`UpdateError::OutOfRange`]).
+    pub max_range_m: f32,
+}
+
+impl SensorNoise {
+    fn is_valid(&self) -> bool {
+        finite_nonneg(&[
+            self.range_sigma_m,
+            self.range_sigma_rel,
+            self.bearing_sigma_rad,
+        ]) && self.range_sigma_m > 0.0
+            && self.bearing_sigma_rad > 0.0
+            && self.max_range_m > 0.0
+            && !self.max_range_m.is_nan()
+    }
+}
+
+/// How the filter behaves: every tunable, with [`FilterConfig::DEFAULT`] as a starting point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FilterConfig {
+    /// Odometry noise.
+    pub motion: MotionNoise,
+    /// Static landmarks (range and bearing).
+    pub landmark: SensorNoise,
+    /// Single-colour markers on a teammate: range and bearing, short range.
+    pub single_colour: SensorNoise,
+    /// Sequenced-colour markers on a teammate: range only (the bearing noise is unused), long range.
+    pub sequenced_colour: SensorNoise,
+    /// The outlier floor of every likelihood, in (0, 1): a sighting's likelihood of a particle
+    /// is `max(exp(-d²/2), floor)`, d the Mahalanobis distance. A misread costs a good particle
+    /// at most this factor against the others, so one cannot kill the filter.
+    pub likelihood_floor: f32,
+    /// Resample when the effective sample size falls below this fraction of N, in (0, 1].
+    pub resample_threshold: f32,
+    /// Augmented MCL: rate of the long-term average likelihood (AMCL's `recovery_alpha_slow`);
+    /// 0 turns recovery off.
+    pub recovery_alpha_slow: f32,
+    /// Rate of the short-term average (AMCL's `recovery_alpha_fast`), above the slow rate.
+    pub recovery_alpha_fast: f32,
+    /// Resample and inject as soon as the injection fraction `1 - w_fast/w_slow` exceeds this,
+    /// even if the effective sample size is still high (a collapse to the floor flattens the
+    /// weights rather than concentrating them).
+    pub recovery_trigger: f32,
+    /// Where the robot can be: uniform initialisation and recovery particles are drawn here.
+    pub bounds: Bounds,
+    /// A bound on teammates' speed, m/s: a belief `age` seconds old is widened by
+    /// `(speed · age)²` on both axes, since the teammate may have moved since it broadcast.
+    pub teammate_speed_m_s: f32,
+    /// Teammate beliefs older than this are refused ([`UpdateError::StaleBelief`]), seconds.
+    pub teammate_max_age_s: f32,
+    /// Validity: the position standard deviation σ₀ at which the spread factor is ½, metres.
+    pub validity_sigma_m: f32,
+    /// Validity: the time without sightings τ at which the recency factor is ½, seconds.
+    pub validity_horizon_s: f32,
+    /// Validity: the rate of the filter's running mean of sighting likelihoods, in (0, 1].
+    pub validity_likelihood_rate: f32,
+}
+
+impl FilterConfig {
+    /// Defaults for a small indoor robot with a camera: a few centimetres of range noise, a few
+    /// degrees of bearing noise, odometry good to about 10 %.
+    pub const DEFAULT: Self = Self {
+        motion: MotionNoise {
+            rot_rot: 0.01,
+            rot_trans: 0.01,
+            trans_trans: 0.01,
+            trans_rot: 0.0001,
+            strafe_trans: 0.002,
+            trans_walk: 0.0005,
+            rot_walk: 0.001,
+        },
+        landmark: SensorNoise {
+            range_sigma_m: 0.05,
+            range_sigma_rel: 0.03,
+            bearing_sigma_rad: 0.05,
+            max_range_m: 10.0,
+        },
+        single_colour: SensorNoise {
+            range_sigma_m: 0.05,
+            range_sigma_rel: 0.03,
+            bearing_sigma_rad: 0.05,
+            max_range_m: 3.0,
+        },
+        sequenced_colour: SensorNoise {
+            range_sigma_m: 0.05,
+            range_sigma_rel: 0.03,
+            bearing_sigma_rad: 1.0,
+            max_range_m: 10.0,
+        },
+        likelihood_floor: 0.01,
+        resample_threshold: 0.5,
+        recovery_alpha_slow: 0.001,
+        recovery_alpha_fast: 0.1,
+        recovery_trigger: 0.1,
+        bounds: Bounds::new(-10.0, -10.0, 10.0, 10.0),
+        teammate_speed_m_s: 0.5,
+        teammate_max_age_s: 5.0,
+        validity_sigma_m: 0.2,
+        validity_horizon_s: 10.0,
+        validity_likelihood_rate: 0.1,
+    };
+
+    /// Checks every field.
+    ///
+    /// # Errors
+    /// [`ConfigError`], naming the first group of fields that is out of range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let m = &self.motion;
+        if !finite_nonneg(&[
+            m.rot_rot,
+            m.rot_trans,
+            m.trans_trans,
+            m.trans_rot,
+            m.strafe_trans,
+            m.trans_walk,
+            m.rot_walk,
+        ]) {
+            return Err(ConfigError::Motion);
+        }
+        if !(self.landmark.is_valid()
+            && self.single_colour.is_valid()
+            && self.sequenced_colour.is_valid())
+        {
+            return Err(ConfigError::Sensor);
+        }
+        if !(self.likelihood_floor > 0.0 && self.likelihood_floor < 1.0) {
+            return Err(ConfigError::Likelihood);
+        }
+        if !(self.resample_threshold > 0.0 && self.resample_threshold <= 1.0) {
+            return Err(ConfigError::Resampling);
+        }
+        let (slow, fast) = (self.recovery_alpha_slow, self.recovery_alpha_fast);
+        if !((0.0..1.0).contains(&slow)
+            && fast > slow
+            && fast <= 1.0
+            && self.recovery_trigger > 0.0
+            && self.recovery_trigger <= 1.0)
+        {
+            return Err(ConfigError::Recovery);
+        }
+        if !self.bounds.is_valid() {
+            return Err(ConfigError::Bounds);
+        }
+        if !(finite_nonneg(&[self.teammate_speed_m_s]) && self.teammate_max_age_s > 0.0) {
+            return Err(ConfigError::Teammate);
+        }
+        if !(self.validity_sigma_m > 0.0
+            && self.validity_sigma_m.is_finite()
+            && self.validity_horizon_s > 0.0
+            && self.validity_horizon_s.is_finite()
+            && self.validity_likelihood_rate > 0.0
+            && self.validity_likelihood_rate <= 1.0)
+        {
+            return Err(ConfigError::Validity);
+        }
+        Ok(())
+    }
+}
+
+fn finite_nonneg(values: &[f32]) -> bool {
+    values.iter().all(|v| v.is_finite() && *v >= 0.0)
+}
+
+/// Which part of a [`FilterConfig`] is out of range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConfigError {
+    /// A motion-noise coefficient is negative or not finite.
+    Motion,
+    /// A sensor σ is not positive and finite, or a maximum range not positive.
+    Sensor,
+    /// The likelihood floor is not in (0, 1).
+    Likelihood,
+    /// The resampling threshold is not in (0, 1].
+    Resampling,
+    /// The recovery rates are not 0 ≤ slow < fast ≤ 1, or the trigger not in (0, 1].
+    Recovery,
+    /// The bounds are empty or not finite.
+    Bounds,
+    /// The teammate speed bound is negative, or the maximum age not positive.
+    Teammate,
+    /// A validity parameter is not positive and finite (the rate not in (0, 1]).
+    Validity,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            ConfigError::Motion => "motion noise coefficients must be finite and non-negative",
+            ConfigError::Sensor => "sensor sigmas and maximum ranges must be positive and finite",
+            ConfigError::Likelihood => "the likelihood floor must be in (0, 1)",
+            ConfigError::Resampling => "the resampling threshold must be in (0, 1]",
+            ConfigError::Recovery => "recovery rates must satisfy 0 <= slow < fast <= 1",
+            ConfigError::Bounds => "the bounds must be finite and non-empty",
+            ConfigError::Teammate => "the teammate speed bound and maximum age are out of range",
+            ConfigError::Validity => "validity parameters must be positive and finite",
+        })
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+/// Why an initialisation was refused (the filter is left as it was).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InitError {
+    /// The pose or a spread is not finite, or a spread is negative.
+    Invalid,
+}
+
+impl fmt::Display for InitError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("initial pose or spread is not finite, or a spread is negative")
+    }
+}
+
+impl core::error::Error for InitError {}
+
+/// Why an odometry step was refused (the filter is left as it was).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PredictError {
+    /// A component is NaN or infinite.
+    NonFinite,
+    /// More than [`MAX_STEP_M`] or [`MAX_STEP_RAD`] in one step: a broken odometer.
+    TooLarge,
+}
+
+impl fmt::Display for PredictError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            PredictError::NonFinite => "odometry is not finite",
+            PredictError::TooLarge => "odometry step is implausibly large",
+        })
+    }
+}
+
+impl core::error::Error for PredictError {}
+
+/// The longest translation one odometry step may report, metres.
+pub const MAX_STEP_M: f32 = 10.0;
+/// The largest rotation one odometry step may report, radians.
+pub const MAX_STEP_RAD: f32 = 2.0 * core::f32::consts::PI;
+
+/// Why a sighting was not used (the filter is left as it was).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UpdateError {
+    /// Range or bearing not finite, or a negative range.
+    InvalidSighting,
+    /// The sighting's kind does not fit its target (a robot seen as a static landmark, or the
+    /// reverse).
+    WrongKind,
+    /// No landmark with this id in the map.
+    UnknownLandmark,
+    /// No belief of this teammate is known.
+    UnknownTeammate,
+    /// Beyond the marker kind's trusted range.
+    OutOfRange,
+    /// The teammate's belief is older than [`FilterConfig::teammate_max_age_s`], or from the future.
+    StaleBelief,
+}
+
+impl fmt::Display for UpdateError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            UpdateError::InvalidSighting => "sighting range or bearing is not finite",
+            UpdateError::WrongKind => "marker kind does not fit the sighting's target",
+            UpdateError::UnknownLandmark => "no landmark with this id in the map",
+            UpdateError::UnknownTeammate => "no belief of this teammate",
+            UpdateError::OutOfRange => "sighting beyond the marker kind's trusted range",
+            UpdateError::StaleBelief => "teammate belief too old",
+        })
+    }
+}
+
+impl core::error::Error for UpdateError {}
+
+/// What one measurement update did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateReport {
+    /// The sighting's likelihood averaged over the prior particle weights, in
+    /// [floor, 1]: about ½ for a well-localized filter and a correct sighting, the floor when
+    /// the sighting contradicts every particle.
+    pub likelihood: f32,
+    /// The effective sample size after the update, in [1, N].
+    pub effective_sample_size: f32,
+}
+
+/// What [`ParticleFilter::resample_if_needed`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ResampleOutcome {
+    /// Whether the particles were resampled.
+    pub resampled: bool,
+    /// How many of them were replaced by random ones (augmented-MCL recovery).
+    pub injected: usize,
+}
+
+/// The filter's belief, summarized: weighted mean and spread.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Mean position and circular-mean heading.
+    pub pose: Pose,
+    /// Position covariance, m².
+    pub covariance: Covariance2,
+    /// Mean resultant length of the headings, in [0, 1]: 1 when all agree.
+    pub heading_concentration: f32,
+}
+
+/// One hypothesis: a pose, its heading's sine and cosine (so that no update needs a trig call),
+/// and its weight. Weights sum to 1 after every update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Particle {
+    x: f32,
+    y: f32,
+    theta: f32,
+    sin: f32,
+    cos: f32,
+    weight: f32,
+}
+
+impl Particle {
+    const ORIGIN: Self = Self {
+        x: 0.0,
+        y: 0.0,
+        theta: 0.0,
+        sin: 0.0,
+        cos: 1.0,
+        weight: 0.0,
+    };
+
+    fn at(x: f32, y: f32, theta: f32, weight: f32) -> Self {
+        let theta = fastmath::wrap(theta);
+        let (sin, cos) = fastmath::sin_cos(theta);
+        Self {
+            x,
+            y,
+            theta,
+            sin,
+            cos,
+            weight,
+        }
+    }
+}
+
+/// Fewest particles: below this a 15 m × 8 m room cannot be covered for recovery.
+pub const MIN_PARTICLES: usize = 64;
+/// Most particles: RAM (24 bytes a particle plus 2 of scratch) and the control-step budget.
+pub const MAX_PARTICLES: usize = 512;
+
+/// A particle filter of `N` particles (64 to 512, checked at compile time) for one robot's
+/// planar pose: Section 2.2 of the paper.
+///
+/// - Belief (eq. 1): `N` weighted particles, initialised at a known pose with a spread
+///   ([`Self::init_pose`]) or uniformly in the bounds ([`Self::init_uniform`]).
+/// - Motion update (eq. 2): [`Self::predict`] samples each particle through the odometry
+///   noise model ([`MotionNoise`]).
+/// - Measurement update (eq. 3): [`Self::update_landmark`] for static landmarks (range and
+///   bearing, or range only).
+/// - Teammates as moving landmarks (eq. 4): [`Self::update_teammate`] with the teammate's
+///   broadcast belief. Integrating eq. 4 over the teammate's position r with a Gaussian
+///   Bel⁽ʲ⁾(r) and a linearized measurement gives a Gaussian likelihood whose covariance is the
+///   sensor's plus the teammate's position covariance projected through the measurement
+///   Jacobian: an uncertain teammate flattens the weights instead of pulling hard.
+/// - Low-variance (systematic) resampling when the effective sample size falls below
+///   [`FilterConfig::resample_threshold`]·N, and augmented-MCL recovery
+///   ([`Self::resample_if_needed`]).
+/// - Landmark-recognition validity q(t) of Definition 1: [`Self::validity`].
+///
+/// Weights stay in linear f32, renormalized to sum 1 after every update. Each likelihood is at
+/// least the floor, so the sum after an update is at least floor > 0: no underflow to 0/0, and
+/// no NaN (non-finite inputs are refused at entry, and the fast exponential maps NaN to 0).
+#[derive(Debug, Clone)]
+pub struct ParticleFilter<const N: usize> {
+    particles: [Particle; N],
+    counts: [u16; N],
+    rng: Rng,
+    config: FilterConfig,
+    ln_floor: f32,
+    w_slow: f32,
+    w_fast: f32,
+    likelihood_ema: f32,
+    last_sighting: Option<Instant>,
+    ess: f32,
+}
+
+impl<const N: usize> ParticleFilter<N> {
+    const SIZE_OK: () = assert!(
+        N >= MIN_PARTICLES && N <= MAX_PARTICLES,
+        "a ParticleFilter has 64 to 512 particles"
+    );
+
+    /// A filter with [`FilterConfig::DEFAULT`], every particle at the origin, heading +x, with
+    /// equal weights: call [`Self::init_pose`] or [`Self::init_uniform`] before use. `const`, so
+    /// a filter can live in a `static`.
+    pub const fn new(seed: u64) -> Self {
+        let () = Self::SIZE_OK;
+        let mut particles = [Particle::ORIGIN; N];
+        let mut i = 0;
+        while i < N {
+            particles[i].weight = 1.0 / N as f32;
+            i += 1;
+        }
+        Self {
+            particles,
+            counts: [0; N],
+            rng: Rng::new(seed),
+            config: FilterConfig::DEFAULT,
+            ln_floor: -4.605_170_2, // ln 0.01, the default floor
+            w_slow: 0.0,
+            w_fast: 0.0,
+            likelihood_ema: 0.0,
+            last_sighting: None,
+            ess: N as f32,
+        }
+    }
+
+    /// A filter with `config`, seeded with `seed`, particles as in [`Self::new`].
+    ///
+    /// # Errors
+    /// [`ConfigError`] if the configuration is out of range.
+    pub fn new_checked(config: FilterConfig, seed: u64) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let mut filter = Self::new(seed);
+        filter.config = config;
+        filter.ln_floor = libm::logf(config.likelihood_floor);
+        Ok(filter)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &FilterConfig {
+        &self.config
+    }
+
+    /// Known start (eq. 1 with a Gaussian): particles drawn around `pose` with standard
+    /// deviations `sigma_xy_m` on each axis and `sigma_theta_rad` on the heading.
+    ///
+    /// # Errors
+    /// [`InitError::Invalid`] for a non-finite pose or a negative or non-finite spread.
+    pub fn init_pose(
+        &mut self,
+        pose: Pose,
+        sigma_xy_m: f32,
+        sigma_theta_rad: f32,
+    ) -> Result<(), InitError> {
+        if !(pose.is_finite() && finite_nonneg(&[sigma_xy_m, sigma_theta_rad])) {
+            return Err(InitError::Invalid);
+        }
+        let w = 1.0 / N as f32;
+        for p in self.particles.iter_mut() {
+            let x = pose.x + sigma_xy_m * self.rng.normal();
+            let y = pose.y + sigma_xy_m * self.rng.normal();
+            let theta = pose.theta + sigma_theta_rad * self.rng.normal();
+            *p = Particle::at(x, y, theta, w);
+        }
+        self.reset_statistics();
+        Ok(())
+    }
+
+    /// Unknown start (global localization): particles uniform in the bounds, headings uniform.
+    pub fn init_uniform(&mut self) {
+        let w = 1.0 / N as f32;
+        for i in 0..N {
+            self.particles[i] = self.random_particle(w);
+        }
+        self.reset_statistics();
+    }
+
+    fn reset_statistics(&mut self) {
+        self.w_slow = 0.0;
+        self.w_fast = 0.0;
+        self.likelihood_ema = 0.0;
+        self.last_sighting = None;
+        self.ess = N as f32;
+    }
+
+    fn random_particle(&mut self, weight: f32) -> Particle {
+        let b = self.config.bounds;
+        let x = self.rng.uniform_in(b.min_x, b.max_x);
+        let y = self.rng.uniform_in(b.min_y, b.max_y);
+        let theta = self
+            .rng
+            .uniform_in(-core::f32::consts::PI, core::f32::consts::PI);
+        Particle::at(x, y, theta, weight)
+    }
+
+    /// Motion update (eq. 2): moves every particle by `odometry`, given in the robot's frame at
+    /// the previous reading, with noise drawn from [`FilterConfig::motion`].
+    ///
+    /// Cost per particle: three draws of one PRNG word each, a body-to-world rotation and a
+    /// polynomial sine/cosine of the new heading (no libm call). Zero motion adds no noise and
+    /// leaves the particles untouched.
+    ///
+    /// # Errors
+    /// [`PredictError`] for non-finite or implausibly large steps.
+    pub fn predict(&mut self, odometry: &OdometryDelta) -> Result<(), PredictError> {
+        if !odometry.is_finite() {
+            return Err(PredictError::NonFinite);
+        }
+        let (dx, dy, dtheta) = (odometry.dx, odometry.dy, odometry.dtheta);
+        let t2 = dx * dx + dy * dy;
+        if t2 > MAX_STEP_M * MAX_STEP_M || dtheta.abs() > MAX_STEP_RAD {
+            return Err(PredictError::TooLarge);
+        }
+        if t2 == 0.0 && dtheta == 0.0 {
+            return Ok(());
+        }
+        let t = fastmath::sqrt(t2);
+        let r2 = dtheta * dtheta;
+        let m = &self.config.motion;
+        let sigma_rot = fastmath::sqrt(m.rot_rot * r2 + m.rot_trans * t2 + m.rot_walk * t);
+        let sigma_along = fastmath::sqrt(m.trans_trans * t2 + m.trans_rot * r2 + m.trans_walk * t);
+        let sigma_across =
+            fastmath::sqrt(m.strafe_trans * t2 + m.trans_rot * r2 + m.trans_walk * t);
+        // Unit vector of the step in the body frame; +x when turning in place.
+        let (ux, uy) = if t > 1e-9 {
+            (dx / t, dy / t)
+        } else {
+            (1.0, 0.0)
+        };
+        // The along/across noise, expressed in the body frame.
+        let (ax, ay) = (ux * sigma_along, uy * sigma_along);
+        let (cx, cy) = (-uy * sigma_across, ux * sigma_across);
+        for p in self.particles.iter_mut() {
+            let n_along = fastmath::normal(&mut self.rng);
+            let n_across = fastmath::normal(&mut self.rng);
+            let n_rot = fastmath::normal(&mut self.rng);
+            let bx = dx + ax * n_along + cx * n_across;
+            let by = dy + ay * n_along + cy * n_across;
+            p.x += p.cos * bx - p.sin * by;
+            p.y += p.sin * bx + p.cos * by;
+            p.theta = fastmath::wrap(p.theta + dtheta + sigma_rot * n_rot);
+            let (s, c) = fastmath::sin_cos(p.theta);
+            p.sin = s;
+            p.cos = c;
+        }
+        Ok(())
+    }
+
+    /// Measurement update (eq. 3) with a static landmark of `map`: range and bearing, or range
+    /// only when the sighting has no bearing.
+    ///
+    /// # Errors
+    /// [`UpdateError`]: an invalid sighting, a kind other than [`MarkerKind::Landmark`], an id
+    /// not in the map, or a range beyond [`FilterConfig::landmark`]'s maximum.
+    pub fn update_landmark(
+        &mut self,
+        sighting: &Sighting,
+        map: &LandmarkMap,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        if !sighting.is_valid() {
+            return Err(UpdateError::InvalidSighting);
+        }
+        let (SightingTarget::Landmark(id), MarkerKind::Landmark) = (sighting.target, sighting.kind)
+        else {
+            return Err(UpdateError::WrongKind);
+        };
+        let landmark = map.get(id).ok_or(UpdateError::UnknownLandmark)?;
+        let noise = self.config.landmark;
+        let cov = Covariance2::isotropic(landmark.sigma_m * landmark.sigma_m);
+        self.update_point(
+            sighting,
+            landmark.position,
+            cov,
+            &noise,
+            sighting.bearing_rad,
+            now,
+        )
+    }
+
+    /// Measurement update with a teammate's marker (eq. 4): the teammate is a landmark at its
+    /// broadcast position whose covariance, widened by how far it may have moved since
+    /// ([`FilterConfig::teammate_speed_m_s`] times the belief's age), widens the likelihood.
+    /// Single-colour markers give range and bearing; sequenced-colour markers range only.
+    ///
+    /// Range only: one sighting constrains the robot to a ring around the teammate; a second
+    /// ring, from another teammate's marker in the same step or a little later, intersects it,
+    /// and the particles keep the first ring meanwhile (resampling waits for the effective
+    /// sample size to fall), so the two together fix a position.
+    ///
+    /// # Errors
+    /// [`UpdateError`]: an invalid sighting, a [`MarkerKind::Landmark`] kind or landmark target,
+    /// a range beyond the marker kind's maximum, or a stale belief.
+    pub fn update_teammate(
+        &mut self,
+        sighting: &Sighting,
+        belief: &TeammateBelief,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        if !sighting.is_valid() {
+            return Err(UpdateError::InvalidSighting);
+        }
+        if !matches!(sighting.target, SightingTarget::Robot(_)) {
+            return Err(UpdateError::WrongKind);
+        }
+        let (noise, bearing) = match sighting.kind {
+            MarkerKind::Landmark => return Err(UpdateError::WrongKind),
+            MarkerKind::SingleColour => (self.config.single_colour, sighting.bearing_rad),
+            MarkerKind::SequencedColour => (self.config.sequenced_colour, None),
+        };
+        if now < belief.received_at {
+            return Err(UpdateError::StaleBelief);
+        }
+        let age = (now - belief.received_at).secs_f32();
+        if age > self.config.teammate_max_age_s {
+            return Err(UpdateError::StaleBelief);
+        }
+        if !(belief.position.x.is_finite()
+            && belief.position.y.is_finite()
+            && belief.covariance.is_valid())
+        {
+            return Err(UpdateError::InvalidSighting);
+        }
+        let drift = self.config.teammate_speed_m_s * age;
+        let mut cov = belief.covariance;
+        cov.xx += drift * drift;
+        cov.yy += drift * drift;
+        self.update_point(sighting, belief.position, cov, &noise, bearing, now)
+    }
+
+    /// Dispatches a sighting: static landmarks to [`Self::update_landmark`], teammates'
+    /// markers to [`Self::update_teammate`] with the belief `teammate` gives for their id.
+    ///
+    /// # Errors
+    /// As those two, and [`UpdateError::UnknownTeammate`] when `teammate` has no belief.
+    pub fn update(
+        &mut self,
+        sighting: &Sighting,
+        map: &LandmarkMap,
+        teammate: impl FnOnce(RobotId) -> Option<TeammateBelief>,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        match sighting.target {
+            SightingTarget::Landmark(_) => self.update_landmark(sighting, map, now),
+            SightingTarget::Robot(id) => {
+                let belief = teammate(id).ok_or(UpdateError::UnknownTeammate)?;
+                self.update_teammate(sighting, &belief, now)
+            }
+        }
+    }
+
+    /// The update against a point landmark at `target` with position covariance `cov`.
+    fn update_point(
+        &mut self,
+        sighting: &Sighting,
+        target: Vec2,
+        cov: Covariance2,
+        noise: &SensorNoise,
+        bearing: Option<f32>,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        let range = sighting.range_m;
+        if range > noise.max_range_m {
+            return Err(UpdateError::OutOfRange);
+        }
+        let sigma_r = noise.range_sigma_m + noise.range_sigma_rel * range;
+        let var_r = sigma_r * sigma_r;
+        let (tx, ty) = (target.x, target.y);
+        let report = match bearing {
+            Some(b) => {
+                // In the sighting's frame (along the line of sight, and across it), the sensor
+                // covariance is diag(σr², (r σb)²); the landmark's covariance rotates into that
+                // frame through the measurement Jacobian. The rotation is taken at the mean
+                // heading, once per sighting (exact when the landmark covariance is isotropic,
+                // as for static landmarks and age-dominated teammate beliefs).
+                let (sb, cb) = fastmath::sin_cos(b);
+                let (ms, mc) = self.mean_heading_sin_cos();
+                let (ux, uy) = (cb * mc - sb * ms, sb * mc + cb * ms);
+                let along = cov.xx * ux * ux + 2.0 * cov.xy * ux * uy + cov.yy * uy * uy;
+                let across = cov.xx * uy * uy - 2.0 * cov.xy * ux * uy + cov.yy * ux * ux;
+                let cross = (cov.yy - cov.xx) * ux * uy + cov.xy * (ux * ux - uy * uy);
+                let sigma_b = range * noise.bearing_sigma_rad;
+                let s11 = var_r + along;
+                let s22 = sigma_b * sigma_b + across;
+                let s12 = cross;
+                let det = (s11 * s22 - s12 * s12).max(1e-12);
+                let (i11, i12, i22) = (s22 / det, -s12 / det, s11 / det);
+                self.reweigh(|p| {
+                    // The sighting's direction in the world, from this particle's heading.
+                    let vx = cb * p.cos - sb * p.sin;
+                    let vy = sb * p.cos + cb * p.sin;
+                    // Where the landmark is, less where this particle sees it.
+                    let ex = tx - p.x - range * vx;
+                    let ey = ty - p.y - range * vy;
+                    let a = ex * vx + ey * vy;
+                    let c = ey * vx - ex * vy;
+                    i11 * a * a + 2.0 * i12 * a * c + i22 * c * c
+                })
+            }
+            None => {
+                // Range only: innovation r - |target - p|, variance σr² + uᵀ Σ u with u the
+                // particle's line of sight (per particle: on a ring every direction occurs).
+                self.reweigh(|p| {
+                    let ex = tx - p.x;
+                    let ey = ty - p.y;
+                    let d2 = (ex * ex + ey * ey).max(1e-6);
+                    let innovation = range - fastmath::sqrt(d2);
+                    let q = cov.xx * ex * ex + 2.0 * cov.xy * ex * ey + cov.yy * ey * ey;
+                    innovation * innovation * d2 / (var_r * d2 + q)
+                })
+            }
+        };
+        self.last_sighting = Some(now);
+        Ok(report)
+    }
+
+    /// Multiplies every weight by `max(exp(-d²/2), floor)`, d² from `mahalanobis2`, and
+    /// renormalizes; updates the recovery and validity averages.
+    fn reweigh(&mut self, mahalanobis2: impl Fn(&Particle) -> f32) -> UpdateReport {
+        let floor = self.config.likelihood_floor;
+        // Below this, exp(-d²/2) < floor: skip the exponential.
+        let d2_cut = -2.0 * self.ln_floor;
+        let mut sum = 0.0f32;
+        for p in self.particles.iter_mut() {
+            let d2 = mahalanobis2(p);
+            let l = if d2 < d2_cut {
+                fastmath::exp_neg(-0.5 * d2).max(floor)
+            } else {
+                floor // and NaN, which fails the comparison
+            };
+            p.weight *= l;
+            sum += p.weight;
+        }
+        // Weights summed to 1 before, so the sum is the weighted mean likelihood.
+        let likelihood = sum;
+        self.normalize(sum);
+        let c = &self.config;
+        if c.recovery_alpha_slow > 0.0 {
+            self.w_slow += c.recovery_alpha_slow * (likelihood - self.w_slow);
+            self.w_fast += c.recovery_alpha_fast * (likelihood - self.w_fast);
+        }
+        self.likelihood_ema += c.validity_likelihood_rate * (likelihood - self.likelihood_ema);
+        UpdateReport {
+            likelihood,
+            effective_sample_size: self.ess,
+        }
+    }
+
+    /// Scales weights to sum 1 and recomputes the effective sample size. A sum that is not
+    /// positive and finite (impossible with validated inputs) resets the weights to uniform.
+    fn normalize(&mut self, sum: f32) {
+        if !(sum > 1e-30 && sum.is_finite()) {
+            let w = 1.0 / N as f32;
+            for p in self.particles.iter_mut() {
+                p.weight = w;
+            }
+            self.ess = N as f32;
+            return;
+        }
+        let inv = 1.0 / sum;
+        let mut sq = 0.0f32;
+        for p in self.particles.iter_mut() {
+            p.weight *= inv;
+            sq += p.weight * p.weight;
+        }
+        self.ess = if sq > 0.0 {
+            (1.0 / sq).clamp(1.0, N as f32)
+        } else {
+            N as f32
+        };
+    }
+
+    fn mean_heading_sin_cos(&self) -> (f32, f32) {
+        let (mut s, mut c) = (0.0f32, 0.0f32);
+        for p in &self.particles {
+            s += p.weight * p.sin;
+            c += p.weight * p.cos;
+        }
+        let norm2 = s * s + c * c;
+        if norm2 > 1e-12 {
+            let inv = 1.0 / fastmath::sqrt(norm2);
+            (s * inv, c * inv)
+        } else {
+            (0.0, 1.0)
+        }
+    }
+
+    /// The effective sample size 1/Σw², in [1, N]: N for equal weights.
+    pub fn effective_sample_size(&self) -> f32 {
+        self.ess
+    }
+
+    /// The fraction of particles augmented MCL would replace now: `max(0, 1 - w_fast/w_slow)`.
+    pub fn recovery_fraction(&self) -> f32 {
+        if self.config.recovery_alpha_slow > 0.0 && self.w_slow > 0.0 {
+            (1.0 - self.w_fast / self.w_slow).clamp(0.0, 1.0)
+        } else {
+            0.0
+        }
+    }
+
+    /// Resamples if the effective sample size is below the threshold, or if recovery wants to
+    /// inject more than [`FilterConfig::recovery_trigger`] of the particles.
+    ///
+    /// Low-variance (systematic) resampling, in place: one random offset, N evenly spaced
+    /// pointers into the cumulative weights, so a particle of weight w gets ⌊Nw⌋ or ⌈Nw⌉
+    /// copies. Then augmented MCL replaces `round(N · recovery_fraction)` random particles by
+    /// particles drawn uniformly in the bounds, and resets the two averages, as AMCL does, so
+    /// that the filter does not keep injecting while it reconverges.
+    pub fn resample_if_needed(&mut self) -> ResampleOutcome {
+        let inject = self.recovery_fraction();
+        let low_ess = self.ess < self.config.resample_threshold * N as f32;
+        if !(low_ess || inject > self.config.recovery_trigger) {
+            return ResampleOutcome::default();
+        }
+        self.resample_systematic();
+        let w = 1.0 / N as f32;
+        let count = ((inject * N as f32 + self.rng.uniform()) as usize).min(N);
+        for _ in 0..count {
+            let i = self.rng.below(N as u32) as usize;
+            let particle = self.random_particle(w);
+            if let Some(slot) = self.particles.get_mut(i) {
+                *slot = particle;
+            }
+        }
+        if count > 0 {
+            self.w_slow = 0.0;
+            self.w_fast = 0.0;
+        }
+        self.ess = N as f32;
+        ResampleOutcome {
+            resampled: true,
+            injected: count,
+        }
+    }
+
+    /// Systematic resampling in place: count each particle's copies, then copy the particles
+    /// with more than one into the slots of those with none. O(N), 2N bytes of scratch.
+    fn resample_systematic(&mut self) {
+        let step = 1.0 / N as f32;
+        let mut pointer = self.rng.uniform() * step;
+        let mut cumulative = self.particles[0].weight;
+        let mut i = 0usize;
+        self.counts = [0; N];
+        for _ in 0..N {
+            while pointer > cumulative && i + 1 < N {
+                i += 1;
+                cumulative += self.particles[i].weight;
+            }
+            self.counts[i] = self.counts[i].saturating_add(1);
+            pointer += step;
+        }
+        let mut hole = 0usize;
+        for src in 0..N {
+            let copies = self.counts[src];
+            for _ in 1..copies {
+                while hole < N && self.counts[hole] != 0 {
+                    hole += 1;
+                }
+                if hole >= N {
+                    break;
+                }
+                self.particles[hole] = self.particles[src];
+                self.counts[hole] = 1; // filled
+                hole += 1;
+            }
+        }
+        let w = 1.0 / N as f32;
+        for p in self.particles.iter_mut() {
+            p.weight = w;
+        }
+    }
+
+    /// The weighted mean pose (circular mean of the headings) and the position covariance.
+    pub fn estimate(&self) -> Estimate {
+        let (mut mx, mut my, mut s, mut c) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
+        for p in &self.particles {
+            mx += p.weight * p.x;
+            my += p.weight * p.y;
+            s += p.weight * p.sin;
+            c += p.weight * p.cos;
+        }
+        let (mut xx, mut xy, mut yy) = (0.0f32, 0.0f32, 0.0f32);
+        for p in &self.particles {
+            let (ex, ey) = (p.x - mx, p.y - my);
+            xx += p.weight * ex * ex;
+            xy += p.weight * ex * ey;
+            yy += p.weight * ey * ey;
+        }
+        let concentration = fastmath::sqrt(s * s + c * c).min(1.0);
+        Estimate {
+            pose: Pose::new(mx, my, libm::atan2f(s, c)),
+            covariance: Covariance2 {
+                xx: xx.max(0.0),
+                xy,
+                yy: yy.max(0.0),
+            },
+            heading_concentration: concentration,
+        }
+    }
+
+    /// The landmark-recognition validity q(t) of Definition 1, strictly inside (0, 1):
+    ///
+    /// ```text
+    /// q = q_min + (q_max - q_min) · S · R · L
+    /// S = σ₀² / (σ₀² + σ²)                 spread: σ² the mean of the position variances
+    /// R = 1 / (1 + (a/τ)²)                 recency: a the time since the last sighting
+    /// L = ℓ (1 + ℓ₀) / (ℓ + ℓ₀), ℓ₀ = 0.1   consistency: ℓ the running mean likelihood
+    /// ```
+    ///
+    /// q_min = 0.5/256 and q_max = 255.5/256 are the extreme codes of the wire's `Validity`.
+    /// Why three factors: Definition 1 asks for the *reliability and accuracy* of landmark
+    /// recognition. Accuracy is how tight the belief is (S; σ₀ is
+    /// [`FilterConfig::validity_sigma_m`]). Reliability is whether landmarks are being seen at
+    /// all (R; a dead camera drives it to 0 even if the robot stands still and its particles
+    /// do not spread; τ is [`FilterConfig::validity_horizon_s`]) and whether what is seen agrees
+    /// with the belief (L; ℓ is about ½ for a localized filter, the likelihood floor for a
+    /// kidnapped one). Each factor is in [0, 1], and near 1 only when its cause is good. Before
+    /// any sighting R = 0, so q = q_min: nothing has been recognised yet.
+    pub fn validity(&self, now: Instant) -> f32 {
+        self.validity_with(&self.estimate(), now)
+    }
+
+    fn validity_with(&self, estimate: &Estimate, now: Instant) -> f32 {
+        const Q_MIN: f32 = 0.5 / 256.0;
+        const Q_MAX: f32 = 255.5 / 256.0;
+        const L0: f32 = 0.1;
+        let c = &self.config;
+        let var = 0.5 * (estimate.covariance.xx + estimate.covariance.yy);
+        let s0 = c.validity_sigma_m * c.validity_sigma_m;
+        let spread = s0 / (s0 + var.max(0.0));
+        let recency = match self.last_sighting {
+            Some(t) if now >= t => {
+                let a = (now - t).secs_f32() / c.validity_horizon_s;
+                1.0 / (1.0 + a * a)
+            }
+            Some(_) => 1.0, // a sighting "after" now: the caller's clock went back; no penalty
+            None => 0.0,
+        };
+        let l = self.likelihood_ema.clamp(0.0, 1.0);
+        let consistency = l * (1.0 + L0) / (l + L0);
+        let q = Q_MIN + (Q_MAX - Q_MIN) * (spread * recency * consistency);
+        if q.is_finite() {
+            q.clamp(Q_MIN, Q_MAX)
+        } else {
+            Q_MIN
+        }
+    }
+
+    /// The belief summary for the pose broadcast: mean pose, q, and the position covariance
+    /// quantized so that teammates never trust it more than this filter does.
+    pub fn summary(&self, now: Instant) -> BeliefSummary {
+        let estimate = self.estimate();
+        let q = self.validity_with(&estimate, now);
+        BeliefSummary::new(estimate.pose, estimate.covariance, q)
+    }
+
+    /// When the last sighting was used, if any.
+    pub fn last_sighting(&self) -> Option<Instant> {
+        self.last_sighting
+    }
+
+    /// Each particle's (pose, weight), for tests and plots.
+    pub fn particles(&self) -> impl Iterator<Item = (Pose, f32)> + '_ {
+        self.particles
+            .iter()
+            .map(|p| (Pose::new(p.x, p.y, p.theta), p.weight))
+    }
+}
