@@ -1,16 +1,695 @@
 //! `host-sim mrclam <DIR>`: the localization filter replayed on the UTIAS MRCLAM dataset.
+//!
+//! Five real robots (iRobot Create, camera reading barcodes) in a 15 m × 8 m room. Robots 1 and 2
+//! play the paper's independent robots: odometry and the 15 static landmarks. Robots 3, 4 and 5
+//! play dependent robots: odometry and sightings of teammates only, never a landmark. A
+//! dependent robot uses a sighting of teammate j with the belief j last broadcast, sent through
+//! the real protocol (`protocol::Link` encode, accept, `Message::Pose`, quantized as on the wire).
+//!
+//! - [`Mode::Paper`]: dependent robots use sightings of robots 1 and 2 only (Section 2.2).
+//! - [`Mode::EveryTeammate`]: dependent robots use sightings of every teammate's broadcast,
+//!   dependent ones included.
+//!
+//! Everything runs in one global time order: odometry, camera sightings, broadcasts (a
+//! round-robin of 100 ms slots, so each robot broadcasts every 500 ms), and a 10 Hz control
+//! tick. The odometer integrates the recorded velocity commands exactly (constant v and ω
+//! between records) and hands the filter the accumulated delta at each predict, as a HAL would.
+//!
+//! **What each robot knows at the start**: its ground-truth pose at the replay's start (the
+//! first odometry record of any robot), as dead reckoning does too. The filter draws its
+//! particles around it with σ = 0.1 m per axis and 0.1 rad. Nothing else: dependent robots
+//! never see the landmark map.
+//!
+//! **Evaluation**: at every 10 Hz control tick from the start to the last odometry record, the
+//! filter's mean position (and the dead-reckoning position) against Vicon ground truth,
+//! interpolated linearly between the two ground-truth samples around the tick. Ticks in a
+//! ground-truth gap (neighbours more than 0.5 s apart, or past the end of a robot's ground
+//! truth) are skipped. No warm-up is excluded: the start is known, so there is no convergence
+//! phase to hide.
+
+use anyhow::{Context, bail};
+use firmware_core::geometry::{Pose, Vec2};
+use firmware_core::localization::{
+    Bounds, FilterConfig, Landmark, LandmarkMap, MotionNoise, ParticleFilter, SensorNoise,
+    TeammateBelief,
+};
+use firmware_core::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget};
+use firmware_core::time::Instant;
+use protocol::{Alpha, Link, Message, RobotId, Slot, TeamKey};
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Robots in the dataset.
+pub const ROBOTS: usize = 5;
+/// Robots 1 and 2 are independent; 3, 4 and 5 dependent.
+pub const INDEPENDENT: [bool; ROBOTS] = [true, true, false, false, false];
 
 /// Arguments of `host-sim mrclam`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The dataset directory (e.g. ../shared/data/mrclam/dataset6).
     pub dir: std::path::PathBuf,
+    /// Particles per robot: 64, 128, 256 or 512.
+    #[arg(long, default_value_t = 128)]
+    pub particles: usize,
+    /// Seed of the filters' PRNGs (robot i gets seed + i).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Dependent robots see teammates' markers as sequenced-colour ones: range only.
+    #[arg(long)]
+    pub range_only: bool,
 }
 
-/// Runs the replay and prints one JSON line.
+/// Which teammates a dependent robot uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Robots 1 and 2 only, the independent ones (the paper's setting).
+    Paper,
+    /// Every teammate's broadcast, dependent ones included.
+    EveryTeammate,
+}
+
+impl Mode {
+    fn name(self) -> &'static str {
+        match self {
+            Mode::Paper => "paper",
+            Mode::EveryTeammate => "every_teammate",
+        }
+    }
+}
+
+/// How to replay.
+#[derive(Debug, Clone, Copy)]
+pub struct ReplayConfig {
+    /// Which teammates dependent robots use.
+    pub mode: Mode,
+    /// Particles per robot: 64, 128, 256 or 512.
+    pub particles: usize,
+    /// Seed; robot i's filter gets `seed + i`.
+    pub seed: u64,
+    /// Teammate sightings as range only (sequenced-colour markers) instead of range and bearing.
+    pub range_only: bool,
+}
+
+/// One robot's record: time (µs since the replay epoch) and values.
+#[derive(Debug, Clone, Default)]
+pub struct RobotData {
+    /// (t, forward velocity m/s, angular velocity rad/s).
+    pub odometry: Vec<(i64, f64, f64)>,
+    /// (t, subject, range m, bearing rad); misread barcodes already dropped.
+    pub measurements: Vec<(i64, u8, f32, f32)>,
+    /// (t, x, y, θ).
+    pub groundtruth: Vec<(i64, f64, f64, f64)>,
+}
+
+/// A loaded dataset.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    /// Robots 1 to 5, in order.
+    pub robots: Vec<RobotData>,
+    /// Static landmarks: subject, x, y, σ (the larger of the two surveyed σs).
+    pub landmarks: Vec<(u8, f64, f64, f64)>,
+    /// The epoch all times count from, seconds (the dataset's clock).
+    pub epoch_s: f64,
+    /// Misread barcodes dropped.
+    pub misreads: usize,
+}
+
+fn rows(path: &Path) -> anyhow::Result<Vec<Vec<f64>>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let fields: Result<Vec<f64>, _> = line.split_whitespace().map(str::parse).collect();
+        out.push(fields.with_context(|| format!("{}:{}: not numbers", path.display(), n + 1))?);
+    }
+    Ok(out)
+}
+
+fn column(row: &[f64], i: usize, path: &str) -> anyhow::Result<f64> {
+    row.get(i)
+        .copied()
+        .with_context(|| format!("{path}: a row has fewer than {} columns", i + 1))
+}
+
+/// Loads a MRCLAM dataset directory.
 ///
 /// # Errors
-/// Missing or malformed dataset files.
-pub fn run(_args: &Args) -> anyhow::Result<()> {
-    anyhow::bail!("the MRCLAM replay lands with the localization issue")
+/// Missing or malformed files.
+pub fn load(dir: &Path) -> anyhow::Result<Dataset> {
+    let mut barcode_to_subject = HashMap::new();
+    for row in rows(&dir.join("Barcodes.dat"))? {
+        let subject = column(&row, 0, "Barcodes.dat")? as u8;
+        let barcode = column(&row, 1, "Barcodes.dat")? as u32;
+        barcode_to_subject.insert(barcode, subject);
+    }
+    let mut landmarks = Vec::new();
+    for row in rows(&dir.join("Landmark_Groundtruth.dat"))? {
+        let p = "Landmark_Groundtruth.dat";
+        let sigma = column(&row, 3, p)?.max(column(&row, 4, p)?);
+        landmarks.push((
+            column(&row, 0, p)? as u8,
+            column(&row, 1, p)?,
+            column(&row, 2, p)?,
+            sigma,
+        ));
+    }
+    let mut raw = Vec::new();
+    for r in 1..=ROBOTS {
+        let odo = rows(&dir.join(format!("Robot{r}_Odometry.dat")))?;
+        let meas = rows(&dir.join(format!("Robot{r}_Measurement.dat")))?;
+        let gt = rows(&dir.join(format!("Robot{r}_Groundtruth.dat")))?;
+        raw.push((odo, meas, gt));
+    }
+    let epoch_s = raw
+        .iter()
+        .filter_map(|(odo, _, _)| odo.first().and_then(|row| row.first().copied()))
+        .fold(f64::INFINITY, f64::min);
+    if !epoch_s.is_finite() {
+        bail!("no odometry in {}", dir.display());
+    }
+    let us = |t: f64| ((t - epoch_s) * 1e6).round() as i64;
+    let mut robots = Vec::new();
+    let mut misreads = 0;
+    for (odo, meas, gt) in raw {
+        let mut data = RobotData::default();
+        for row in odo {
+            let f = "odometry";
+            data.odometry
+                .push((us(column(&row, 0, f)?), column(&row, 1, f)?, column(&row, 2, f)?));
+        }
+        for row in meas {
+            let f = "measurement";
+            let barcode = column(&row, 1, f)? as u32;
+            let Some(&subject) = barcode_to_subject.get(&barcode) else {
+                misreads += 1;
+                continue;
+            };
+            data.measurements.push((
+                us(column(&row, 0, f)?),
+                subject,
+                column(&row, 2, f)? as f32,
+                column(&row, 3, f)? as f32,
+            ));
+        }
+        for row in gt {
+            let f = "groundtruth";
+            data.groundtruth.push((
+                us(column(&row, 0, f)?),
+                column(&row, 1, f)?,
+                column(&row, 2, f)?,
+                column(&row, 3, f)?,
+            ));
+        }
+        data.odometry.sort_by_key(|r| r.0);
+        data.measurements.sort_by_key(|r| r.0);
+        data.groundtruth.sort_by_key(|r| r.0);
+        robots.push(data);
+    }
+    Ok(Dataset {
+        robots,
+        landmarks,
+        epoch_s,
+        misreads,
+    })
+}
+
+/// Ground truth at `t`, interpolated; `None` in a gap over 0.5 s or outside the record.
+fn truth_at(gt: &[(i64, f64, f64, f64)], t: i64) -> Option<(f64, f64, f64)> {
+    let i = gt.partition_point(|r| r.0 <= t);
+    let (a, b) = (gt.get(i.checked_sub(1)?)?, gt.get(i).or(gt.last())?);
+    if a.0 == t {
+        return Some((a.1, a.2, a.3));
+    }
+    if b.0 <= a.0 || b.0 - a.0 > 500_000 {
+        return None;
+    }
+    let s = (t - a.0) as f64 / (b.0 - a.0) as f64;
+    let dth = (b.3 - a.3 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    Some((a.1 + s * (b.1 - a.1), a.2 + s * (b.2 - a.2), a.3 + s * dth))
+}
+
+/// Local motion over `dt` at constant (v, ω): the exact arc, in the frame at its start.
+fn arc(v: f64, w: f64, dt: f64) -> (f64, f64, f64) {
+    let th = w * dt;
+    if th.abs() < 1e-6 {
+        (v * dt, 0.5 * v * dt * th, th)
+    } else {
+        (v / w * th.sin(), v / w * (1.0 - th.cos()), th)
+    }
+}
+
+/// Composes `a` then `b` (each a body-frame motion).
+fn compose(a: (f64, f64, f64), b: (f64, f64, f64)) -> (f64, f64, f64) {
+    let (s, c) = a.2.sin_cos();
+    (a.0 + c * b.0 - s * b.1, a.1 + s * b.0 + c * b.1, a.2 + b.2)
+}
+
+/// A robot's odometer: replays the velocity records exactly, and accumulates the motion since
+/// the last predict.
+struct Odometer<'a> {
+    records: &'a [(i64, f64, f64)],
+    next: usize,
+    v: f64,
+    w: f64,
+    t: i64,
+    pending: (f64, f64, f64),
+    dead_reckoning: (f64, f64, f64),
+}
+
+impl<'a> Odometer<'a> {
+    fn new(records: &'a [(i64, f64, f64)], t0: i64, start: (f64, f64, f64)) -> Self {
+        Self {
+            records,
+            next: 0,
+            v: 0.0,
+            w: 0.0,
+            t: t0,
+            pending: (0.0, 0.0, 0.0),
+            dead_reckoning: start,
+        }
+    }
+
+    fn advance_to(&mut self, t: i64) {
+        while self.t < t {
+            let next_change = self.records.get(self.next).map_or(i64::MAX, |r| r.0);
+            if next_change <= self.t {
+                let r = self.records[self.next];
+                self.v = r.1;
+                self.w = r.2;
+                self.next += 1;
+                continue;
+            }
+            let until = next_change.min(t);
+            let step = arc(self.v, self.w, (until - self.t) as f64 * 1e-6);
+            self.pending = compose(self.pending, step);
+            self.dead_reckoning = compose(self.dead_reckoning, step);
+            self.t = until;
+        }
+    }
+
+    fn take(&mut self) -> OdometryDelta {
+        let (dx, dy, dth) = std::mem::replace(&mut self.pending, (0.0, 0.0, 0.0));
+        OdometryDelta {
+            dx: dx as f32,
+            dy: dy as f32,
+            dtheta: dth as f32,
+        }
+    }
+}
+
+/// One robot's figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotResult {
+    /// 1 to 5.
+    pub robot: u8,
+    /// Independent (1, 2) or dependent (3, 4, 5).
+    pub independent: bool,
+    /// Position RMSE of the filter's mean, metres.
+    pub rmse_m: f64,
+    /// Position RMSE of dead reckoning from the same start, metres.
+    pub dead_reckoning_rmse_m: f64,
+    /// Evaluation ticks.
+    pub samples: usize,
+    /// Sightings the filter used.
+    pub sightings_used: usize,
+    /// Resamplings, and particles injected by recovery.
+    pub resamples: usize,
+    /// Particles injected by recovery.
+    pub injected: usize,
+}
+
+/// One replay's figures.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayResult {
+    /// How it was run.
+    pub mode: Mode,
+    /// Robots 1 to 5.
+    pub robots: Vec<RobotResult>,
+    /// Pose broadcasts accepted by receivers' links.
+    pub frames_accepted: u32,
+}
+
+impl ReplayResult {
+    /// Mean position RMSE of the dependent robots.
+    pub fn dependent_mean_rmse_m(&self) -> f64 {
+        let dep: Vec<f64> = self
+            .robots
+            .iter()
+            .filter(|r| !r.independent)
+            .map(|r| r.rmse_m)
+            .collect();
+        dep.iter().sum::<f64>() / dep.len().max(1) as f64
+    }
+
+    /// Largest position RMSE of the independent robots.
+    pub fn independent_max_rmse_m(&self) -> f64 {
+        self.robots
+            .iter()
+            .filter(|r| r.independent)
+            .map(|r| r.rmse_m)
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The filter configuration used on MRCLAM, for both roles.
+///
+/// Odometry is the *commanded* velocity, so the motion noise covers wheel slip and the
+/// robots' lag behind their commands; the camera's range error grows with range.
+pub fn filter_config(bounds: Bounds) -> FilterConfig {
+    let env = |k: &str, d: f32| -> f32 {
+        std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d)
+    };
+    let camera = SensorNoise {
+        range_sigma_m: env("RS", 0.05),
+        range_sigma_rel: env("RR", 0.05),
+        bearing_sigma_rad: env("BS", 0.03),
+        max_range_m: 10.0,
+    };
+    FilterConfig {
+        motion: MotionNoise {
+            rot_rot: 0.0,
+            rot_trans: 0.0,
+            trans_trans: 0.0,
+            trans_rot: 0.0,
+            strafe_trans: 0.0,
+            trans_walk: env("TW", 0.001),
+            rot_walk: env("RW", 0.004),
+            turn_walk: env("UW", 0.025),
+        },
+        landmark: camera,
+        single_colour: camera,
+        sequenced_colour: camera,
+        likelihood_floor: env("FL", 0.02),
+        teammate_speed_m_s: env("TS", 0.3),
+        recovery_alpha_slow: env("AS", 0.001),
+        bounds,
+        ..FilterConfig::DEFAULT
+    }
+}
+
+enum Event {
+    Tick,
+    Broadcast(usize),
+    Measurement(usize, usize),
+}
+
+/// Replays the dataset.
+///
+/// # Errors
+/// An unsupported particle count, or an empty dataset.
+pub fn replay(data: &Dataset, config: &ReplayConfig) -> anyhow::Result<ReplayResult> {
+    match config.particles {
+        64 => replay_n::<64>(data, config),
+        128 => replay_n::<128>(data, config),
+        256 => replay_n::<256>(data, config),
+        512 => replay_n::<512>(data, config),
+        n => bail!("{n} particles: use 64, 128, 256 or 512"),
+    }
+}
+
+const TICK_US: i64 = 100_000;
+const SLOT_US: i64 = 100_000;
+
+fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Result<ReplayResult> {
+    if data.robots.len() != ROBOTS {
+        bail!("expected {ROBOTS} robots");
+    }
+    let mut map = LandmarkMap::new();
+    for &(id, x, y, sigma) in &data.landmarks {
+        map.add(Landmark {
+            id,
+            position: Vec2::new(x as f32, y as f32),
+            sigma_m: sigma as f32,
+        })
+        .map_err(|e| anyhow::anyhow!("landmark {id}: {e}"))?;
+    }
+    // The room, from the landmarks' extent plus a margin: where recovery draws particles.
+    let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for &(_, x, y, _) in &data.landmarks {
+        (lo_x, lo_y, hi_x, hi_y) = (lo_x.min(x), lo_y.min(y), hi_x.max(x), hi_y.max(y));
+    }
+    let bounds = Bounds::new(
+        (lo_x - 2.0) as f32,
+        (lo_y - 1.0) as f32,
+        (hi_x + 2.0) as f32,
+        (hi_y + 1.0) as f32,
+    );
+    let fc = filter_config(bounds);
+    let t_end = data
+        .robots
+        .iter()
+        .filter_map(|r| r.odometry.last().map(|o| o.0))
+        .max()
+        .unwrap_or(0);
+
+    let mut filters = Vec::new();
+    let mut odometers = Vec::new();
+    for (i, robot) in data.robots.iter().enumerate() {
+        let (x, y, th) =
+            truth_at(&robot.groundtruth, 0).context("no ground truth at the start")?;
+        let mut f = Box::new(ParticleFilter::<N>::new_checked(fc, config.seed + i as u64)?);
+        f.init_pose(Pose::new(x as f32, y as f32, th as f32), 0.1, 0.1)?;
+        filters.push(f);
+        odometers.push(Odometer::new(&robot.odometry, 0, (x, y, th)));
+    }
+    let key = TeamKey(*b"mrclam replay 16");
+    let mut links: Vec<Link<8>> = (0..ROBOTS)
+        .map(|i| Link::new(&key, RobotId(i as u8 + 1), 0))
+        .collect();
+    let mut beliefs: Vec<[Option<TeammateBelief>; ROBOTS]> = vec![[None; ROBOTS]; ROBOTS];
+
+    let mut events: Vec<(i64, u8, Event)> = Vec::new();
+    let mut t = 0;
+    while t <= t_end {
+        events.push((t, 2, Event::Tick));
+        t += TICK_US;
+    }
+    let mut slot = 0i64;
+    while slot * SLOT_US <= t_end {
+        // Offset by half a slot, so that broadcasts do not coincide with ticks.
+        let r = (slot % ROBOTS as i64) as usize;
+        events.push((slot * SLOT_US + SLOT_US / 2, 0, Event::Broadcast(r)));
+        slot += 1;
+    }
+    for (i, robot) in data.robots.iter().enumerate() {
+        for (k, m) in robot.measurements.iter().enumerate() {
+            if m.0 >= 0 && m.0 <= t_end {
+                events.push((m.0, 1, Event::Measurement(i, k)));
+            }
+        }
+    }
+    events.sort_by_key(|e| (e.0, e.1));
+
+    let mut err2 = [0.0f64; ROBOTS];
+    let mut dr_err2 = [0.0f64; ROBOTS];
+    let mut samples = [0usize; ROBOTS];
+    let mut used = [0usize; ROBOTS];
+    let mut resamples = [0usize; ROBOTS];
+    let mut injected = [0usize; ROBOTS];
+    let mut frames_accepted = 0u32;
+    let mut wire = [0u8; protocol::MAX_FRAME_LEN];
+    let trace = std::env::var_os("MRCLAM_TRACE").is_some();
+    let trace_every: i64 = std::env::var("MRCLAM_TRACE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10_000_000);
+
+    for (t, _, event) in &events {
+        let now = Instant::from_micros(*t);
+        match *event {
+            Event::Tick => {
+                for i in 0..ROBOTS {
+                    odometers[i].advance_to(*t);
+                    filters[i].predict(&odometers[i].take())?;
+                    if let Some((x, y, gth)) = truth_at(&data.robots[i].groundtruth, *t) {
+                        let est = filters[i].estimate().pose;
+                        let dr = odometers[i].dead_reckoning;
+                        err2[i] += (est.x as f64 - x).powi(2) + (est.y as f64 - y).powi(2);
+                        dr_err2[i] += (dr.0 - x).powi(2) + (dr.1 - y).powi(2);
+                        samples[i] += 1;
+                        if trace && *t % trace_every == 0 {
+                            let q = filters[i].validity(now);
+                            let c = filters[i].estimate().covariance;
+                            eprintln!(
+                                "t {:5.0} r{} err {:.3} dr {:.3} q {:.3} sd {:.3} herr {:.3}",
+                                *t as f64 * 1e-6,
+                                i + 1,
+                                ((est.x as f64 - x).powi(2) + (est.y as f64 - y).powi(2)).sqrt(),
+                                ((dr.0 - x).powi(2) + (dr.1 - y).powi(2)).sqrt(),
+                                q,
+                                (0.5 * (c.xx + c.yy)).sqrt(),
+                                (est.theta as f64 - gth + 3.0 * std::f64::consts::PI)
+                                    .rem_euclid(std::f64::consts::TAU)
+                                    - std::f64::consts::PI
+                            );
+                        }
+                    }
+                }
+            }
+            Event::Broadcast(i) => {
+                odometers[i].advance_to(*t);
+                filters[i].predict(&odometers[i].take())?;
+                let message = Message::Pose(
+                    filters[i]
+                        .summary(now)
+                        .to_broadcast(Slot((*t / SLOT_US) as u32), Alpha::ZERO)?,
+                );
+                let frame = links[i].encode(&message, &mut wire)?.to_vec();
+                for j in (0..ROBOTS).filter(|&j| j != i) {
+                    // The receiver's own link checks framing, CRC, MAC and freshness.
+                    if let Ok(received) = links[j].accept(&frame)
+                        && let Message::Pose(pose) = received.message
+                    {
+                        frames_accepted += 1;
+                        let sender = received.sender.index().wrapping_sub(1);
+                        if let Some(slot) = beliefs[j].get_mut(sender) {
+                            *slot = Some(TeammateBelief::from_broadcast(&pose, now));
+                        }
+                    }
+                }
+            }
+            Event::Measurement(i, k) => {
+                let (_, subject, range, bearing) = data.robots[i].measurements[k];
+                let sighting = if (6..=20).contains(&subject) {
+                    if !INDEPENDENT[i] {
+                        continue; // dependent robots see no landmarks
+                    }
+                    Sighting {
+                        target: SightingTarget::Landmark(subject),
+                        kind: MarkerKind::Landmark,
+                        range_m: range,
+                        bearing_rad: Some(bearing),
+                    }
+                } else {
+                    let j = usize::from(subject).wrapping_sub(1);
+                    let allowed = match config.mode {
+                        Mode::Paper => j < ROBOTS && INDEPENDENT[j],
+                        Mode::EveryTeammate => j < ROBOTS,
+                    };
+                    if INDEPENDENT[i] || !allowed || j == i {
+                        continue;
+                    }
+                    Sighting {
+                        target: SightingTarget::Robot(RobotId(subject)),
+                        kind: if config.range_only {
+                            MarkerKind::SequencedColour
+                        } else {
+                            MarkerKind::SingleColour
+                        },
+                        range_m: range,
+                        bearing_rad: Some(bearing),
+                    }
+                };
+                odometers[i].advance_to(*t);
+                filters[i].predict(&odometers[i].take())?;
+                let teammates = beliefs[i];
+                let lookup = |id: RobotId| {
+                    teammates
+                        .get(id.index().wrapping_sub(1))
+                        .copied()
+                        .flatten()
+                };
+                if filters[i].update(&sighting, &map, lookup, now).is_ok() {
+                    used[i] += 1;
+                }
+                let outcome = filters[i].resample_if_needed();
+                resamples[i] += usize::from(outcome.resampled);
+                injected[i] += outcome.injected;
+            }
+        }
+    }
+
+    let robots = (0..ROBOTS)
+        .map(|i| {
+            let n = samples[i].max(1) as f64;
+            RobotResult {
+                robot: i as u8 + 1,
+                independent: INDEPENDENT[i],
+                rmse_m: (err2[i] / n).sqrt(),
+                dead_reckoning_rmse_m: (dr_err2[i] / n).sqrt(),
+                samples: samples[i],
+                sightings_used: used[i],
+                resamples: resamples[i],
+                injected: injected[i],
+            }
+        })
+        .collect();
+    Ok(ReplayResult {
+        mode: config.mode,
+        robots,
+        frames_accepted,
+    })
+}
+
+fn json_result(r: &ReplayResult) -> serde_json::Value {
+    let robots: Vec<serde_json::Value> = r
+        .robots
+        .iter()
+        .map(|x| {
+            serde_json::json!({
+                "robot": x.robot,
+                "role": if x.independent { "independent" } else { "dependent" },
+                "rmse_m": round4(x.rmse_m),
+                "dead_reckoning_rmse_m": round4(x.dead_reckoning_rmse_m),
+                "samples": x.samples,
+                "sightings_used": x.sightings_used,
+                "resamples": x.resamples,
+                "injected": x.injected,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "robots": robots,
+        "independent_max_rmse_m": round4(r.independent_max_rmse_m()),
+        "dependent_mean_rmse_m": round4(r.dependent_mean_rmse_m()),
+        "frames_accepted": r.frames_accepted,
+    })
+}
+
+fn round4(x: f64) -> f64 {
+    (x * 1e4).round() / 1e4
+}
+
+/// Runs the replay in both modes and prints one JSON line.
+///
+/// # Errors
+/// Missing or malformed dataset files, or an unsupported particle count.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let data = load(&args.dir)?;
+    let mut modes = serde_json::Map::new();
+    for mode in [Mode::Paper, Mode::EveryTeammate] {
+        let config = ReplayConfig {
+            mode,
+            particles: args.particles,
+            seed: args.seed,
+            range_only: args.range_only,
+        };
+        modes.insert(mode.name().into(), json_result(&replay(&data, &config)?));
+    }
+    let mut evaluation = String::new();
+    let _ = write!(
+        evaluation,
+        "10 Hz ticks from the first odometry record to the last, position error against \
+         linearly interpolated Vicon truth, ticks in ground-truth gaps over 0.5 s skipped, no \
+         warm-up excluded; every filter starts from the ground-truth pose with 0.1 m / 0.1 rad \
+         spread, dead reckoning from the same pose"
+    );
+    let line = serde_json::json!({
+        "dataset": args.dir.display().to_string(),
+        "particles": args.particles,
+        "seed": args.seed,
+        "teammate_markers": if args.range_only { "range_only" } else { "range_bearing" },
+        "misreads_dropped": data.misreads,
+        "evaluation": evaluation,
+        "modes": modes,
+    });
+    println!("{line}");
+    Ok(())
 }

@@ -1,6 +1,6 @@
 //! Cheap f32 approximations for the per-particle loops.
 //!
-//! `libm`'s `expf`, `sinf`/`cosf` and `sqrtf` are exact to the last bit but cost hundreds of
+//! `libm`'s `sinf`/`cosf` and `sqrtf` are exact to the last bit but cost hundreds of
 //! instructions on a Cortex-M4F (`sinf` reduces its argument in f64, and `sqrtf` is a software
 //! routine on ARM although the FPU has `VSQRT`). A particle filter needs neither that accuracy
 //! nor those calls per particle: the forms here are a few multiplies each, branch-light, and
@@ -8,27 +8,6 @@
 
 use crate::rng::Rng;
 use core::f32::consts::{FRAC_PI_2, PI, TAU};
-
-/// e^x for x ≤ 0, relative error below 2·10⁻⁵; 0 below -87 (where f32 would go subnormal).
-/// NaN maps to 0. Positive x is clamped to 0 (gives 1): callers only pass log-likelihoods.
-#[inline]
-pub(crate) fn exp_neg(x: f32) -> f32 {
-    // NaN fails the comparison: treat it as "no likelihood".
-    if x.is_nan() || x <= -87.0 {
-        return 0.0;
-    }
-    let x = if x > 0.0 { 0.0 } else { x };
-    // e^x = 2^(x log2 e) = 2^n · 2^f with n = round(t), f in [-½, ½].
-    let t = x * core::f32::consts::LOG2_E;
-    let n = -((0.5 - t) as i32); // round half up, for t ≤ 0
-    let f = t - n as f32;
-    // 2^f on [-½, ½]: Taylor to degree 5, truncation error below 3e-6 relative.
-    let p = 1.0
-        + f * (core::f32::consts::LN_2
-            + f * (0.240_226_5 + f * (0.055_504_1 + f * (0.009_618_1 + f * 0.001_333_4))));
-    // Scale by 2^n through the exponent bits: n in [-126, 0] here, so the result is normal.
-    f32::from_bits(((n + 127) as u32) << 23) * p
-}
 
 /// (sin θ, cos θ) for any finite θ, absolute error below 10⁻⁶ after reduction; non-finite θ
 /// gives (0, 1).
@@ -110,21 +89,6 @@ pub(crate) fn normal(rng: &mut Rng) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn exp_neg_is_close_to_expf() {
-        let mut x = 0.0f32;
-        while x > -86.0 {
-            let e = libm::expf(x);
-            let a = exp_neg(x);
-            assert!((a - e).abs() <= 2e-5 * e, "x {x}: {a} vs {e}");
-            x -= 0.013;
-        }
-        assert_eq!(exp_neg(-100.0), 0.0);
-        assert_eq!(exp_neg(f32::NAN), 0.0);
-        assert_eq!(exp_neg(f32::NEG_INFINITY), 0.0);
-        assert_eq!(exp_neg(5.0), 1.0);
-    }
 
     #[test]
     fn sin_cos_is_close_to_libm() {

@@ -17,7 +17,7 @@ use protocol::RobotId;
 /// For one odometry step of translation t = |(dx, dy)| and rotation r = |dθ|, the variances are
 ///
 /// ```text
-/// σ²_rot    = rot_rot·r²    + rot_trans·t²  + rot_walk·t
+/// σ²_rot    = rot_rot·r²    + rot_trans·t²  + rot_walk·t + turn_walk·r
 /// σ²_along  = trans_trans·t² + trans_rot·r² + trans_walk·t
 /// σ²_across = strafe_trans·t² + trans_rot·r² + trans_walk·t
 /// ```
@@ -25,7 +25,8 @@ use protocol::RobotId;
 /// "along" is the direction of the step's translation, "across" perpendicular to it (a wheeled
 /// robot slipping sideways, a legged one mis-stepping). The squared terms are Thrun's: their
 /// total over a path depends on how finely it is cut into steps. The `*_walk` terms are variance
-/// per metre travelled and do not, so they are the ones to use when the control rate varies.
+/// per metre travelled (or radian turned) and do not, so they are the ones to use when the control
+/// rate varies.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotionNoise {
     /// α₁: heading variance per squared radian turned.
@@ -42,6 +43,8 @@ pub struct MotionNoise {
     pub trans_walk: f32,
     /// Heading variance per metre travelled, rad²/m.
     pub rot_walk: f32,
+    /// Heading variance per radian turned, rad²/rad.
+    pub turn_walk: f32,
 }
 
 /// The noise of one kind of sighting: σ_range = `range_sigma_m + range_sigma_rel · range`.
@@ -83,8 +86,9 @@ pub struct FilterConfig {
     /// Sequenced-colour markers on a teammate: range only (the bearing noise is unused), long range.
     pub sequenced_colour: SensorNoise,
     /// The outlier floor of every likelihood, in (0, 1): a sighting's likelihood of a particle
-    /// is `max(exp(-d²/2), floor)`, d the Mahalanobis distance. A misread costs a good particle
-    /// at most this factor against the others, so one cannot kill the filter.
+    /// is `max(k(d²), floor)`, d the Mahalanobis distance and k a heavy-tailed kernel equal to
+    /// 1 at d = 0 (a Student-t, ν = 3). A misread costs a good particle at most this factor
+    /// against the others, so one cannot kill the filter.
     pub likelihood_floor: f32,
     /// Resample when the effective sample size falls below this fraction of N, in (0, 1].
     pub resample_threshold: f32,
@@ -124,6 +128,7 @@ impl FilterConfig {
             strafe_trans: 0.002,
             trans_walk: 0.0005,
             rot_walk: 0.001,
+            turn_walk: 0.005,
         },
         landmark: SensorNoise {
             range_sigma_m: 0.05,
@@ -170,6 +175,7 @@ impl FilterConfig {
             m.strafe_trans,
             m.trans_walk,
             m.rot_walk,
+            m.turn_walk,
         ]) {
             return Err(ConfigError::Motion);
         }
@@ -332,8 +338,8 @@ impl core::error::Error for UpdateError {}
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateReport {
     /// The sighting's likelihood averaged over the prior particle weights, in
-    /// [floor, 1]: about ½ for a well-localized filter and a correct sighting, the floor when
-    /// the sighting contradicts every particle.
+    /// [floor, 1]: about ½ for a well-localized filter and a correct sighting, near the floor
+    /// when the sighting contradicts every particle.
     pub likelihood: f32,
     /// The effective sample size after the update, in [1, N].
     pub effective_sample_size: f32,
@@ -357,6 +363,23 @@ pub struct Estimate {
     pub covariance: Covariance2,
     /// Mean resultant length of the headings, in [0, 1]: 1 when all agree.
     pub heading_concentration: f32,
+}
+
+/// The likelihood of a squared Mahalanobis distance d²: a Student-t kernel with ν = 3,
+/// `(1 + d²/(2ν))^(-ν)`, floored. Near the mode it is the Gaussian `exp(-d²/2)` (the
+/// kernel tends to it as ν grows; at d = 1 the two differ by 3 %); beyond 3σ its tail is
+/// polynomial, so a belief that is wrong by several σ still feels a pull toward the sighting
+/// where a Gaussian would flatten every particle to the floor alike; the floor caps what a
+/// misread can cost. One division and two multiplies: no exponential per particle.
+/// A NaN or negative d² gets the floor.
+#[inline]
+fn robust_likelihood(d2: f32, floor: f32) -> f32 {
+    if d2 >= 0.0 {
+        let x = 1.0 / (1.0 + d2 * (1.0 / 6.0));
+        (x * x * x).max(floor)
+    } else {
+        floor
+    }
 }
 
 /// One hypothesis: a pose, its heading's sine and cosine (so that no update needs a trig call),
@@ -428,7 +451,6 @@ pub struct ParticleFilter<const N: usize> {
     counts: [u16; N],
     rng: Rng,
     config: FilterConfig,
-    ln_floor: f32,
     w_slow: f32,
     w_fast: f32,
     likelihood_ema: f32,
@@ -458,7 +480,6 @@ impl<const N: usize> ParticleFilter<N> {
             counts: [0; N],
             rng: Rng::new(seed),
             config: FilterConfig::DEFAULT,
-            ln_floor: -4.605_170_2, // ln 0.01, the default floor
             w_slow: 0.0,
             w_fast: 0.0,
             likelihood_ema: 0.0,
@@ -475,7 +496,6 @@ impl<const N: usize> ParticleFilter<N> {
         config.validate()?;
         let mut filter = Self::new(seed);
         filter.config = config;
-        filter.ln_floor = libm::logf(config.likelihood_floor);
         Ok(filter)
     }
 
@@ -560,7 +580,9 @@ impl<const N: usize> ParticleFilter<N> {
         let t = fastmath::sqrt(t2);
         let r2 = dtheta * dtheta;
         let m = &self.config.motion;
-        let sigma_rot = fastmath::sqrt(m.rot_rot * r2 + m.rot_trans * t2 + m.rot_walk * t);
+        let sigma_rot = fastmath::sqrt(
+            m.rot_rot * r2 + m.rot_trans * t2 + m.rot_walk * t + m.turn_walk * dtheta.abs(),
+        );
         let sigma_along = fastmath::sqrt(m.trans_trans * t2 + m.trans_rot * r2 + m.trans_walk * t);
         let sigma_across =
             fastmath::sqrt(m.strafe_trans * t2 + m.trans_rot * r2 + m.trans_walk * t);
@@ -757,20 +779,14 @@ impl<const N: usize> ParticleFilter<N> {
         Ok(report)
     }
 
-    /// Multiplies every weight by `max(exp(-d²/2), floor)`, d² from `mahalanobis2`, and
-    /// renormalizes; updates the recovery and validity averages.
+    /// Multiplies every weight by the robust likelihood of its squared Mahalanobis distance
+    /// (see [`FilterConfig::likelihood_floor`]) and renormalizes; updates the recovery and
+    /// validity averages.
     fn reweigh(&mut self, mahalanobis2: impl Fn(&Particle) -> f32) -> UpdateReport {
         let floor = self.config.likelihood_floor;
-        // Below this, exp(-d²/2) < floor: skip the exponential.
-        let d2_cut = -2.0 * self.ln_floor;
         let mut sum = 0.0f32;
         for p in self.particles.iter_mut() {
-            let d2 = mahalanobis2(p);
-            let l = if d2 < d2_cut {
-                fastmath::exp_neg(-0.5 * d2).max(floor)
-            } else {
-                floor // and NaN, which fails the comparison
-            };
+            let l = robust_likelihood(mahalanobis2(p), floor);
             p.weight *= l;
             sum += p.weight;
         }
