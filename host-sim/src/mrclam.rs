@@ -180,8 +180,11 @@ pub fn load(dir: &Path) -> anyhow::Result<Dataset> {
         let mut data = RobotData::default();
         for row in odo {
             let f = "odometry";
-            data.odometry
-                .push((us(column(&row, 0, f)?), column(&row, 1, f)?, column(&row, 2, f)?));
+            data.odometry.push((
+                us(column(&row, 0, f)?),
+                column(&row, 1, f)?,
+                column(&row, 2, f)?,
+            ));
         }
         for row in meas {
             let f = "measurement";
@@ -230,8 +233,8 @@ fn truth_at(gt: &[(i64, f64, f64, f64)], t: i64) -> Option<(f64, f64, f64)> {
         return None;
     }
     let s = (t - a.0) as f64 / (b.0 - a.0) as f64;
-    let dth = (b.3 - a.3 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-        - std::f64::consts::PI;
+    let dth =
+        (b.3 - a.3 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     Some((a.1 + s * (b.1 - a.1), a.2 + s * (b.2 - a.2), a.3 + s * dth))
 }
 
@@ -360,16 +363,23 @@ impl ReplayResult {
 
 /// The filter configuration used on MRCLAM, for both roles.
 ///
-/// Odometry is the *commanded* velocity, so the motion noise covers wheel slip and the
-/// robots' lag behind their commands; the camera's range error grows with range.
+/// Where the numbers come from (residuals of this dataset against its ground truth, so they
+/// are fitted to it; no per-robot value, and no bias is corrected):
+/// - Odometry is the *commanded* velocity. Over 1 s windows its heading error grows about
+///   linearly with the angle turned (≈ 0.016 rad²/rad) plus ≈ 0.003 rad²/m travelled, and its
+///   along-track error is ≈ 7·10⁻⁴ m²/m: the random-walk terms here are those, inflated about
+///   1.5×, with no squared (Thrun) terms, so the noise does not depend on the predict rate.
+/// - Range error grows with range (robust σ ≈ 0.07 m at 1-2 m, ≈ 0.2 m at 4-6 m) and depends
+///   on where the barcode is in the image; bearing error is ≈ 0.01 rad. σ_range = 0.05 +
+///   0.05 r and σ_bearing = 0.02 rad; the heavy tails are left to the robust likelihood.
+/// - Teammates move at up to ≈ 0.5 m/s between their broadcasts.
+/// - Recovery injects only on a deep collapse (w_fast < 0.1 w_slow): on this data the milder
+///   AMCL trigger replaced good particles of dependent robots after a few poor sightings.
 pub fn filter_config(bounds: Bounds) -> FilterConfig {
-    let env = |k: &str, d: f32| -> f32 {
-        std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d)
-    };
     let camera = SensorNoise {
-        range_sigma_m: env("RS", 0.05),
-        range_sigma_rel: env("RR", 0.05),
-        bearing_sigma_rad: env("BS", 0.03),
+        range_sigma_m: 0.05,
+        range_sigma_rel: 0.05,
+        bearing_sigma_rad: 0.02,
         max_range_m: 10.0,
     };
     FilterConfig {
@@ -379,16 +389,17 @@ pub fn filter_config(bounds: Bounds) -> FilterConfig {
             trans_trans: 0.0,
             trans_rot: 0.0,
             strafe_trans: 0.0,
-            trans_walk: env("TW", 0.001),
-            rot_walk: env("RW", 0.004),
-            turn_walk: env("UW", 0.025),
+            trans_walk: 0.001,
+            rot_walk: 0.004,
+            turn_walk: 0.025,
         },
         landmark: camera,
         single_colour: camera,
         sequenced_colour: camera,
-        likelihood_floor: env("FL", 0.02),
-        teammate_speed_m_s: env("TS", 0.3),
-        recovery_alpha_slow: env("AS", 0.001),
+        likelihood_floor: 0.02,
+        teammate_speed_m_s: 0.5,
+        recovery_alpha_slow: 0.001,
+        recovery_trigger: 0.9,
         bounds,
         ..FilterConfig::DEFAULT
     }
@@ -452,9 +463,11 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
     let mut filters = Vec::new();
     let mut odometers = Vec::new();
     for (i, robot) in data.robots.iter().enumerate() {
-        let (x, y, th) =
-            truth_at(&robot.groundtruth, 0).context("no ground truth at the start")?;
-        let mut f = Box::new(ParticleFilter::<N>::new_checked(fc, config.seed + i as u64)?);
+        let (x, y, th) = truth_at(&robot.groundtruth, 0).context("no ground truth at the start")?;
+        let mut f = Box::new(ParticleFilter::<N>::new_checked(
+            fc,
+            config.seed + i as u64,
+        )?);
         f.init_pose(Pose::new(x as f32, y as f32, th as f32), 0.1, 0.1)?;
         filters.push(f);
         odometers.push(Odometer::new(&robot.odometry, 0, (x, y, th)));
@@ -495,11 +508,6 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
     let mut injected = [0usize; ROBOTS];
     let mut frames_accepted = 0u32;
     let mut wire = [0u8; protocol::MAX_FRAME_LEN];
-    let trace = std::env::var_os("MRCLAM_TRACE").is_some();
-    let trace_every: i64 = std::env::var("MRCLAM_TRACE")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(10_000_000);
 
     for (t, _, event) in &events {
         let now = Instant::from_micros(*t);
@@ -508,28 +516,12 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
                 for i in 0..ROBOTS {
                     odometers[i].advance_to(*t);
                     filters[i].predict(&odometers[i].take())?;
-                    if let Some((x, y, gth)) = truth_at(&data.robots[i].groundtruth, *t) {
+                    if let Some((x, y, _)) = truth_at(&data.robots[i].groundtruth, *t) {
                         let est = filters[i].estimate().pose;
                         let dr = odometers[i].dead_reckoning;
                         err2[i] += (est.x as f64 - x).powi(2) + (est.y as f64 - y).powi(2);
                         dr_err2[i] += (dr.0 - x).powi(2) + (dr.1 - y).powi(2);
                         samples[i] += 1;
-                        if trace && *t % trace_every == 0 {
-                            let q = filters[i].validity(now);
-                            let c = filters[i].estimate().covariance;
-                            eprintln!(
-                                "t {:5.0} r{} err {:.3} dr {:.3} q {:.3} sd {:.3} herr {:.3}",
-                                *t as f64 * 1e-6,
-                                i + 1,
-                                ((est.x as f64 - x).powi(2) + (est.y as f64 - y).powi(2)).sqrt(),
-                                ((dr.0 - x).powi(2) + (dr.1 - y).powi(2)).sqrt(),
-                                q,
-                                (0.5 * (c.xx + c.yy)).sqrt(),
-                                (est.theta as f64 - gth + 3.0 * std::f64::consts::PI)
-                                    .rem_euclid(std::f64::consts::TAU)
-                                    - std::f64::consts::PI
-                            );
-                        }
                     }
                 }
             }
@@ -590,12 +582,8 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
                 odometers[i].advance_to(*t);
                 filters[i].predict(&odometers[i].take())?;
                 let teammates = beliefs[i];
-                let lookup = |id: RobotId| {
-                    teammates
-                        .get(id.index().wrapping_sub(1))
-                        .copied()
-                        .flatten()
-                };
+                let lookup =
+                    |id: RobotId| teammates.get(id.index().wrapping_sub(1)).copied().flatten();
                 if filters[i].update(&sighting, &map, lookup, now).is_ok() {
                     used[i] += 1;
                 }
