@@ -1,0 +1,114 @@
+//! The localization filter on real data: UTIAS MRCLAM dataset 6 (five robots, Vicon truth).
+//!
+//! Invariant guarded: robots 1 and 2 localize from landmarks, and robots 3 to 5, which see no
+//! landmark at all, localize from sightings of their teammates and the beliefs those broadcast
+//! through the real protocol, far better than their dead reckoning. The bounds are the figures
+//! measured with 128 particles and seed 1 (the replay is deterministic), plus about 12 %:
+//! a regression of the filter shows here. See `host_sim::mrclam` for how the replay evaluates.
+//!
+//! Reads the dataset from `MRCLAM_DIR`, else `$HETFORM_SHARED/data/mrclam/dataset6`, else the
+//! workspace's `../shared/data/mrclam/dataset6`; skipped, saying so, when it is absent.
+
+use host_sim::mrclam::{self, Mode, ReplayConfig, ReplayResult};
+use std::path::PathBuf;
+
+fn dataset_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("MRCLAM_DIR")
+        .map(PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("HETFORM_SHARED")
+                .map(|s| PathBuf::from(s).join("data/mrclam/dataset6"))
+        })
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mrclam/dataset6")
+        });
+    if dir.join("Barcodes.dat").is_file() {
+        Some(dir)
+    } else {
+        eprintln!(
+            "SKIP mrclam: no MRCLAM dataset at {} (set MRCLAM_DIR or HETFORM_SHARED)",
+            dir.display()
+        );
+        None
+    }
+}
+
+fn replay(data: &mrclam::Dataset, mode: Mode) -> ReplayResult {
+    let config = ReplayConfig {
+        mode,
+        particles: 128,
+        seed: 1,
+        range_only: false,
+    };
+    mrclam::replay(data, &config).expect("replay")
+}
+
+fn print(r: &ReplayResult) {
+    for x in &r.robots {
+        eprintln!(
+            "{:?} robot {} rmse {:.4} m, dead reckoning {:.4} m, {} samples, {} sightings",
+            r.mode, x.robot, x.rmse_m, x.dead_reckoning_rmse_m, x.samples, x.sightings_used
+        );
+    }
+}
+
+#[test]
+fn mrclam_dataset6_independent_and_dependent_robots_localize() {
+    let Some(dir) = dataset_dir() else { return };
+    let data = mrclam::load(&dir).expect("dataset loads");
+    let paper = replay(&data, Mode::Paper);
+    let every = replay(&data, Mode::EveryTeammate);
+    print(&paper);
+    print(&every);
+
+    for r in [&paper, &every] {
+        // Dead reckoning drifts by metres; evaluation covers the whole run.
+        for x in &r.robots {
+            assert!(
+                x.samples > 7000,
+                "robot {} evaluated {} times",
+                x.robot,
+                x.samples
+            );
+            assert!(x.dead_reckoning_rmse_m > 1.5, "robot {}: {x:?}", x.robot);
+            assert!(
+                x.rmse_m < x.dead_reckoning_rmse_m / 2.5,
+                "robot {}: {x:?}",
+                x.robot
+            );
+        }
+        // Every pose broadcast reached the four other robots through the protocol.
+        assert!(r.frames_accepted > 35_000, "{}", r.frames_accepted);
+    }
+
+    // Measured (seed 1, 128 particles): independent 0.193 and 0.197 m (the target is
+    // 0.15 m: not reached, see the report); dependent, paper mode 0.424, 0.633, 0.414 m, mean
+    // 0.490 m (target 0.6 m); every-teammate mode 0.288, 0.487, 0.264 m, mean 0.346 m
+    // (target 0.35 m).
+    let independent = [0.1934, 0.1974];
+    for (x, measured) in paper.robots.iter().take(2).zip(independent) {
+        assert!(
+            x.rmse_m <= measured * 1.12,
+            "independent robot {}: {x:?}",
+            x.robot
+        );
+    }
+    assert!(paper.dependent_mean_rmse_m() <= 0.4905 * 1.12, "{paper:?}");
+    assert!(every.dependent_mean_rmse_m() <= 0.3463 * 1.12, "{every:?}");
+    for (x, measured) in paper.robots.iter().skip(2).zip([0.4241, 0.6331, 0.4141]) {
+        assert!(
+            x.rmse_m <= measured * 1.15,
+            "paper mode robot {}: {x:?}",
+            x.robot
+        );
+    }
+    for (x, measured) in every.robots.iter().skip(2).zip([0.2878, 0.4872, 0.2640]) {
+        assert!(
+            x.rmse_m <= measured * 1.15,
+            "every-teammate robot {}: {x:?}",
+            x.robot
+        );
+    }
+    // Using every teammate beats using the independent ones only.
+    assert!(every.dependent_mean_rmse_m() < paper.dependent_mean_rmse_m());
+}
