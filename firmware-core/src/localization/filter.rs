@@ -97,9 +97,9 @@ pub struct FilterConfig {
     pub recovery_alpha_slow: f32,
     /// Rate of the short-term average (AMCL's `recovery_alpha_fast`), above the slow rate.
     pub recovery_alpha_fast: f32,
-    /// Resample and inject as soon as the injection fraction `1 - w_fast/w_slow` exceeds this,
-    /// even if the effective sample size is still high (a collapse to the floor flattens the
-    /// weights rather than concentrating them).
+    /// Recovery injects only when the injection fraction `1 - w_fast/w_slow` exceeds this, in
+    /// (0, 1], and then resamples even if the effective sample size is still high (a collapse to
+    /// the floor flattens the weights rather than concentrating them).
     pub recovery_trigger: f32,
     /// Where the robot can be: uniform initialisation and recovery particles are drawn here.
     pub bounds: Bounds,
@@ -152,7 +152,7 @@ impl FilterConfig {
         resample_threshold: 0.5,
         recovery_alpha_slow: 0.001,
         recovery_alpha_fast: 0.1,
-        recovery_trigger: 0.1,
+        recovery_trigger: 0.5,
         bounds: Bounds::new(-10.0, -10.0, 10.0, 10.0),
         teammate_speed_m_s: 0.5,
         teammate_max_age_s: 5.0,
@@ -264,7 +264,8 @@ impl core::error::Error for ConfigError {}
 /// Why an initialisation was refused (the filter is left as it was).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InitError {
-    /// The pose or a spread is not finite, or a spread is negative.
+    /// The pose or a spread is not finite, a spread is negative, or either is beyond
+    /// [`MAX_COORD_M`] / [`MAX_SPREAD`].
     Invalid,
 }
 
@@ -455,8 +456,33 @@ pub struct ParticleFilter<const N: usize> {
     w_fast: f32,
     likelihood_ema: f32,
     last_sighting: Option<Instant>,
+    /// The last sighting's geometry, until the robot moves: recovery draws particles from it.
+    last_geometry: Option<SightingGeometry>,
     ess: f32,
 }
+
+/// Where a sighting puts the robot, kept to draw recovery particles from it (sensor resetting).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SightingGeometry {
+    target: Vec2,
+    /// σ of the target's position, isotropic bound (largest eigenvalue).
+    target_sigma: f32,
+    range: f32,
+    range_sigma: f32,
+    /// Bearing and its σ, for range-and-bearing sightings.
+    bearing: Option<(f32, f32)>,
+}
+
+/// The likelihood a localized filter expects of a sighting (see [`UpdateReport::likelihood`]):
+/// the recovery averages start here, so a filter that starts lost (uniform) or wrongly sure
+/// injects at once.
+const EXPECTED_LIKELIHOOD: f32 = 0.5;
+
+/// Largest |x|, |y| an initial pose or a teammate's position may have, metres (the wire's
+/// coordinates stop at ±1048.575 m): keeps every sum in the filter far from f32 overflow.
+pub const MAX_COORD_M: f32 = 10_000.0;
+/// Largest initial spread, metres or radians.
+pub const MAX_SPREAD: f32 = 1_000.0;
 
 impl<const N: usize> ParticleFilter<N> {
     const SIZE_OK: () = assert!(
@@ -480,10 +506,11 @@ impl<const N: usize> ParticleFilter<N> {
             counts: [0; N],
             rng: Rng::new(seed),
             config: FilterConfig::DEFAULT,
-            w_slow: 0.0,
-            w_fast: 0.0,
+            w_slow: EXPECTED_LIKELIHOOD,
+            w_fast: EXPECTED_LIKELIHOOD,
             likelihood_ema: 0.0,
             last_sighting: None,
+            last_geometry: None,
             ess: N as f32,
         }
     }
@@ -515,7 +542,13 @@ impl<const N: usize> ParticleFilter<N> {
         sigma_xy_m: f32,
         sigma_theta_rad: f32,
     ) -> Result<(), InitError> {
-        if !(pose.is_finite() && finite_nonneg(&[sigma_xy_m, sigma_theta_rad])) {
+        if !(pose.is_finite()
+            && pose.x.abs() <= MAX_COORD_M
+            && pose.y.abs() <= MAX_COORD_M
+            && finite_nonneg(&[sigma_xy_m, sigma_theta_rad])
+            && sigma_xy_m <= MAX_SPREAD
+            && sigma_theta_rad <= MAX_SPREAD)
+        {
             return Err(InitError::Invalid);
         }
         let w = 1.0 / N as f32;
@@ -539,11 +572,42 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     fn reset_statistics(&mut self) {
-        self.w_slow = 0.0;
-        self.w_fast = 0.0;
+        self.w_slow = EXPECTED_LIKELIHOOD;
+        self.w_fast = EXPECTED_LIKELIHOOD;
         self.likelihood_ema = 0.0;
         self.last_sighting = None;
+        self.last_geometry = None;
         self.ess = N as f32;
+    }
+
+    /// A recovery particle: from the last sighting if there is one since the robot last moved
+    /// (sensor resetting, Lenser and Veloso's fix for the few-particle filters of legged
+    /// robots), else uniform in the bounds. From a range-and-bearing sighting: a world
+    /// direction φ of the line of sight uniform in [-π, π), the position `target - r·u(φ)` and
+    /// the heading `φ - bearing`, each with its noise; from a range-only one, the position on
+    /// the ring and a uniform heading. A draw that falls outside the bounds is replaced by a
+    /// uniform one.
+    fn recovery_particle(&mut self, weight: f32) -> Particle {
+        let Some(g) = self.last_geometry else {
+            return self.random_particle(weight);
+        };
+        let phi = self
+            .rng
+            .uniform_in(-core::f32::consts::PI, core::f32::consts::PI);
+        let (s, c) = fastmath::sin_cos(phi);
+        let r = g.range + g.range_sigma * fastmath::normal(&mut self.rng);
+        let x = g.target.x - r * c + g.target_sigma * fastmath::normal(&mut self.rng);
+        let y = g.target.y - r * s + g.target_sigma * fastmath::normal(&mut self.rng);
+        if !self.config.bounds.contains(Vec2::new(x, y)) {
+            return self.random_particle(weight);
+        }
+        let theta = match g.bearing {
+            Some((b, sb)) => phi - b + sb * fastmath::normal(&mut self.rng),
+            None => self
+                .rng
+                .uniform_in(-core::f32::consts::PI, core::f32::consts::PI),
+        };
+        Particle::at(x, y, theta, weight)
     }
 
     fn random_particle(&mut self, weight: f32) -> Particle {
@@ -577,6 +641,7 @@ impl<const N: usize> ParticleFilter<N> {
         if t2 == 0.0 && dtheta == 0.0 {
             return Ok(());
         }
+        self.last_geometry = None;
         let t = fastmath::sqrt(t2);
         let r2 = dtheta * dtheta;
         let m = &self.config.motion;
@@ -680,8 +745,8 @@ impl<const N: usize> ParticleFilter<N> {
         if age > self.config.teammate_max_age_s {
             return Err(UpdateError::StaleBelief);
         }
-        if !(belief.position.x.is_finite()
-            && belief.position.y.is_finite()
+        if !(belief.position.x.abs() <= MAX_COORD_M
+            && belief.position.y.abs() <= MAX_COORD_M
             && belief.covariance.is_valid())
         {
             return Err(UpdateError::InvalidSighting);
@@ -776,6 +841,13 @@ impl<const N: usize> ParticleFilter<N> {
             }
         };
         self.last_sighting = Some(now);
+        self.last_geometry = Some(SightingGeometry {
+            target,
+            target_sigma: fastmath::sqrt(cov.max_eigenvalue()),
+            range,
+            range_sigma: sigma_r,
+            bearing: bearing.map(|b| (b, noise.bearing_sigma_rad)),
+        });
         Ok(report)
     }
 
@@ -863,9 +935,18 @@ impl<const N: usize> ParticleFilter<N> {
     ///
     /// Low-variance (systematic) resampling, in place: one random offset, N evenly spaced
     /// pointers into the cumulative weights, so a particle of weight w gets ⌊Nw⌋ or ⌈Nw⌉
-    /// copies. Then augmented MCL replaces `round(N · recovery_fraction)` random particles by
-    /// particles drawn uniformly in the bounds, and resets the two averages, as AMCL does, so
-    /// that the filter does not keep injecting while it reconverges.
+    /// copies. Then, if the recovery fraction exceeds [`FilterConfig::recovery_trigger`],
+    /// augmented MCL replaces `round(N · recovery_fraction)` random particles by
+    /// particles drawn from the last sighting where there is one (see below), else uniformly in
+    /// the bounds, and restarts the short-term average from the long-term one, so that the
+    /// filter does not keep injecting while it reconverges. (AMCL resets both to 0; starting
+    /// both at the expected likelihood instead lets a filter that is still lost try again.)
+    ///
+    /// Recovery particles from a sighting: a range-and-bearing sighting of a known point puts
+    /// the robot on a circle around it with its heading tied to the direction (a 1-D family),
+    /// a range-only one on a ring; drawing there rather than in the whole 3-D pose space is
+    /// what lets 64 to 512 particles find a kidnapped robot (sensor resetting localization,
+    /// Lenser and Veloso 2000, made for the AIBO's few-particle filter).
     pub fn resample_if_needed(&mut self) -> ResampleOutcome {
         let inject = self.recovery_fraction();
         let low_ess = self.ess < self.config.resample_threshold * N as f32;
@@ -874,17 +955,26 @@ impl<const N: usize> ParticleFilter<N> {
         }
         self.resample_systematic();
         let w = 1.0 / N as f32;
-        let count = ((inject * N as f32 + self.rng.uniform()) as usize).min(N);
+        // Only a collapse injects: AMCL injects a fraction p at every resampling, but with a
+        // few hundred particles the small p of ordinary likelihood noise replaces good
+        // particles by hypotheses the prior had rightly excluded (a ring's mirror point).
+        let count = if inject > self.config.recovery_trigger {
+            ((inject * N as f32 + self.rng.uniform()) as usize).min(N)
+        } else {
+            0
+        };
         for _ in 0..count {
             let i = self.rng.below(N as u32) as usize;
-            let particle = self.random_particle(w);
+            let particle = self.recovery_particle(w);
             if let Some(slot) = self.particles.get_mut(i) {
                 *slot = particle;
             }
         }
         if count > 0 {
-            self.w_slow = 0.0;
-            self.w_fast = 0.0;
+            // Start the short-term average afresh from the long-term one: no further injection
+            // until the likelihood collapses again, but if the filter is still lost it will,
+            // about 1/recovery_alpha_fast updates later.
+            self.w_fast = self.w_slow;
         }
         self.ess = N as f32;
         ResampleOutcome {

@@ -66,8 +66,8 @@ mod map;
 
 pub use belief::{BeliefError, BeliefSummary, Covariance2, TeammateBelief, quantize_covariance};
 pub use filter::{
-    ConfigError, Estimate, FilterConfig, InitError, MAX_PARTICLES, MAX_STEP_M, MAX_STEP_RAD,
-    MIN_PARTICLES, MotionNoise, ParticleFilter, PredictError, ResampleOutcome, SensorNoise,
-    UpdateError, UpdateReport,
+    ConfigError, Estimate, FilterConfig, InitError, MAX_COORD_M, MAX_PARTICLES, MAX_SPREAD,
+    MAX_STEP_M, MAX_STEP_RAD, MIN_PARTICLES, MotionNoise, ParticleFilter, PredictError,
+    ResampleOutcome, SensorNoise, UpdateError, UpdateReport,
 };
 pub use map::{Bounds, Landmark, LandmarkMap, MapError};

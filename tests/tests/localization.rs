@@ -1,0 +1,575 @@
+//! The particle filter of Section 2.2, through its public API: the motion model's moments, the
+//! measurement models (landmarks, teammates as uncertain moving landmarks, range-only rings),
+//! recovery from a kidnapping, the validity q(t), the belief summary on the wire, and that no
+//! input, however extreme, yields a NaN.
+
+use firmware_core::geometry::{Pose, Vec2};
+use firmware_core::localization::{
+    Bounds, Covariance2, FilterConfig, Landmark, LandmarkMap, MotionNoise, ParticleFilter,
+    TeammateBelief, UpdateError,
+};
+use firmware_core::rng::Rng;
+use firmware_core::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget};
+use firmware_core::time::{Duration, Instant};
+use proptest::prelude::*;
+use protocol::{Alpha, Link, Message, RobotId, Slot, TeamKey};
+
+fn map() -> LandmarkMap {
+    let mut map = LandmarkMap::new();
+    let spots = [
+        (-4.0, -4.0),
+        (4.0, -4.0),
+        (4.0, 4.0),
+        (-4.0, 4.0),
+        (0.0, 5.0),
+        (5.0, 0.0),
+        (-1.0, -5.0),
+        (-5.0, 1.0),
+    ];
+    for (id, (x, y)) in spots.into_iter().enumerate() {
+        map.add(Landmark {
+            id: id as u8,
+            position: Vec2::new(x, y),
+            sigma_m: 0.0,
+        })
+        .unwrap();
+    }
+    map
+}
+
+fn config() -> FilterConfig {
+    FilterConfig {
+        bounds: Bounds::new(-6.0, -6.0, 6.0, 6.0),
+        ..FilterConfig::DEFAULT
+    }
+}
+
+/// A noisy range-bearing sighting of `target` from `pose`.
+fn sight(
+    pose: Pose,
+    target: Vec2,
+    rng: &mut Rng,
+    what: SightingTarget,
+    kind: MarkerKind,
+) -> Sighting {
+    let (dx, dy) = (target.x - pose.x, target.y - pose.y);
+    let range = (dx * dx + dy * dy).sqrt() + 0.03 * rng.normal();
+    let bearing = dy.atan2(dx) - pose.theta + 0.02 * rng.normal();
+    Sighting {
+        target: what,
+        kind,
+        range_m: range.max(0.0),
+        bearing_rad: Some(bearing),
+    }
+}
+
+fn error(filter: &ParticleFilter<256>, truth: Pose) -> f32 {
+    let e = filter.estimate().pose;
+    ((e.x - truth.x).powi(2) + (e.y - truth.y).powi(2)).sqrt()
+}
+
+/// Moves `truth` by a body-frame step.
+fn step(truth: Pose, d: &OdometryDelta) -> Pose {
+    let (s, c) = truth.theta.sin_cos();
+    Pose::new(
+        truth.x + c * d.dx - s * d.dy,
+        truth.y + s * d.dx + c * d.dy,
+        truth.theta + d.dtheta,
+    )
+}
+
+/// Drives a circle for `steps` 10 Hz steps, sighting every landmark within 7 m each step.
+fn drive(
+    filter: &mut ParticleFilter<256>,
+    truth: &mut Pose,
+    now: &mut Instant,
+    steps: usize,
+    rng: &mut Rng,
+    map: &LandmarkMap,
+) {
+    let d = OdometryDelta {
+        dx: 0.05,
+        dy: 0.0,
+        dtheta: 0.02,
+    };
+    for _ in 0..steps {
+        *now += Duration::from_millis(100);
+        *truth = step(*truth, &d);
+        filter.predict(&d).unwrap();
+        for l in map.landmarks() {
+            if (l.position - truth.position()).norm() < 7.0 {
+                let s = sight(
+                    *truth,
+                    l.position,
+                    rng,
+                    SightingTarget::Landmark(l.id),
+                    MarkerKind::Landmark,
+                );
+                filter.update_landmark(&s, map, *now).unwrap();
+            }
+        }
+        filter.resample_if_needed();
+    }
+}
+
+#[test]
+fn kidnapped_robot_recovers_through_random_particles() {
+    let map = map();
+    let mut rng = Rng::new(5);
+    let mut truth = Pose::new(-2.0, -1.0, 0.3);
+    let mut filter = ParticleFilter::<256>::new_checked(config(), 1).unwrap();
+    filter.init_pose(truth, 0.1, 0.05).unwrap();
+    let mut now = Instant::ZERO;
+    drive(&mut filter, &mut truth, &mut now, 100, &mut rng, &map);
+    assert!(
+        error(&filter, truth) < 0.1,
+        "localized before: {}",
+        error(&filter, truth)
+    );
+    let q_before = filter.validity(now);
+
+    // Carried off without its knowledge: 5 m away, turned by 2 rad.
+    truth = Pose::new(truth.x + 3.0, truth.y + 4.0, truth.theta + 2.0);
+    let mut without_recovery = ParticleFilter::<256>::new_checked(
+        FilterConfig {
+            recovery_alpha_slow: 0.0,
+            ..config()
+        },
+        1,
+    )
+    .unwrap();
+    without_recovery
+        .init_pose(filter.estimate().pose, 0.05, 0.02)
+        .unwrap();
+    let mut truth2 = truth;
+    let mut now2 = now;
+
+    drive(&mut filter, &mut truth, &mut now, 10, &mut rng, &map);
+    let q_lost = filter.validity(now);
+    assert!(
+        q_lost < q_before,
+        "q should fall when lost: {q_lost} vs {q_before}"
+    );
+    drive(&mut filter, &mut truth, &mut now, 290, &mut rng, &map);
+    assert!(
+        error(&filter, truth) < 0.15,
+        "recovered: {}",
+        error(&filter, truth)
+    );
+    assert!(filter.validity(now) > 0.5);
+
+    // The same kidnapping without augmented MCL stays lost: the recovery is what did it.
+    drive(
+        &mut without_recovery,
+        &mut truth2,
+        &mut now2,
+        300,
+        &mut rng,
+        &map,
+    );
+    assert!(
+        error(&without_recovery, truth2) > 1.0,
+        "without recovery: {}",
+        error(&without_recovery, truth2)
+    );
+}
+
+#[test]
+fn global_localization_from_uniform_start() {
+    let map = map();
+    let mut rng = Rng::new(9);
+    let mut truth = Pose::new(1.0, 2.0, -1.0);
+    let mut filter = ParticleFilter::<256>::new_checked(config(), 3).unwrap();
+    filter.init_uniform();
+    let mut now = Instant::ZERO;
+    drive(&mut filter, &mut truth, &mut now, 300, &mut rng, &map);
+    assert!(error(&filter, truth) < 0.15, "{}", error(&filter, truth));
+}
+
+/// One predict from a point belief: the particles' sample moments are the model's.
+#[test]
+fn motion_model_moments_match_the_noise_model() {
+    let motion = MotionNoise {
+        rot_rot: 0.02,
+        rot_trans: 0.01,
+        trans_trans: 0.03,
+        trans_rot: 0.004,
+        strafe_trans: 0.005,
+        trans_walk: 0.002,
+        rot_walk: 0.003,
+        turn_walk: 0.01,
+    };
+    let cfg = FilterConfig { motion, ..config() };
+    for (dx, dy, dth) in [
+        (0.3f32, 0.0f32, 0.2f32),
+        (0.0, 0.25, -0.1),
+        (0.2, -0.2, 0.0),
+    ] {
+        let (t2, r2) = (dx * dx + dy * dy, dth * dth);
+        let t = t2.sqrt();
+        let var_rot = motion.rot_rot * r2
+            + motion.rot_trans * t2
+            + motion.rot_walk * t
+            + motion.turn_walk * dth.abs();
+        let var_along = motion.trans_trans * t2 + motion.trans_rot * r2 + motion.trans_walk * t;
+        let var_across = motion.strafe_trans * t2 + motion.trans_rot * r2 + motion.trans_walk * t;
+        let (ux, uy) = (dx / t, dy / t);
+        let (mut n, mut sa, mut saa, mut sc, mut scc, mut sr, mut srr) =
+            (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for seed in 0..40 {
+            let mut f = ParticleFilter::<512>::new_checked(cfg, seed).unwrap();
+            f.init_pose(Pose::new(0.0, 0.0, 0.0), 0.0, 0.0).unwrap();
+            f.predict(&OdometryDelta {
+                dx,
+                dy,
+                dtheta: dth,
+            })
+            .unwrap();
+            for (p, _) in f.particles() {
+                let (ex, ey) = ((p.x - dx) as f64, (p.y - dy) as f64);
+                let along = ex * ux as f64 + ey * uy as f64;
+                let across = -ex * uy as f64 + ey * ux as f64;
+                let rot = (p.theta - dth) as f64;
+                n += 1.0;
+                sa += along;
+                saa += along * along;
+                sc += across;
+                scc += across * across;
+                sr += rot;
+                srr += rot * rot;
+            }
+        }
+        let check = |name: &str, s: f64, ss: f64, var: f32| {
+            let mean = s / n;
+            let v = ss / n - mean * mean;
+            let sd = (var as f64).sqrt();
+            assert!(
+                mean.abs() < 4.0 * sd / n.sqrt() + 1e-6,
+                "{name}: mean {mean}, σ {sd}"
+            );
+            assert!(
+                (v / var as f64 - 1.0).abs() < 0.03,
+                "{name}: variance {v} vs {var}"
+            );
+        };
+        check("along", sa, saa, var_along);
+        check("across", sc, scc, var_across);
+        check("rotation", sr, srr, var_rot);
+    }
+}
+
+#[test]
+fn zero_motion_adds_no_noise() {
+    let mut f = ParticleFilter::<128>::new_checked(config(), 1).unwrap();
+    f.init_pose(Pose::new(1.0, 1.0, 1.0), 0.2, 0.1).unwrap();
+    let before: Vec<_> = f.particles().collect();
+    f.predict(&OdometryDelta::ZERO).unwrap();
+    assert_eq!(before, f.particles().collect::<Vec<_>>());
+}
+
+#[test]
+fn landmark_update_pulls_toward_truth_and_tightens() {
+    let map = map();
+    let truth = Pose::new(0.0, 0.0, 0.0);
+    let mut rng = Rng::new(2);
+    let mut f = ParticleFilter::<256>::new_checked(config(), 4).unwrap();
+    // The prior is off by 0.3 m in x and 0.2 m in y, with 0.3 m of spread.
+    f.init_pose(Pose::new(0.3, -0.2, 0.0), 0.3, 0.05).unwrap();
+    let before = f.estimate();
+    for l in map.landmarks().iter().filter(|l| l.position.norm() < 6.0) {
+        let id = l.id;
+        let s = sight(
+            truth,
+            l.position,
+            &mut rng,
+            SightingTarget::Landmark(id),
+            MarkerKind::Landmark,
+        );
+        let report = f.update_landmark(&s, &map, Instant::ZERO).unwrap();
+        assert!(report.likelihood > 0.0 && report.likelihood <= 1.0);
+    }
+    let after = f.estimate();
+    let dist =
+        |e: &firmware_core::localization::Estimate| (e.pose.x.powi(2) + e.pose.y.powi(2)).sqrt();
+    assert!(
+        dist(&after) < 0.5 * dist(&before),
+        "{before:?} -> {after:?}"
+    );
+    let spread = |e: &firmware_core::localization::Estimate| e.covariance.xx + e.covariance.yy;
+    assert!(
+        spread(&after) < 0.5 * spread(&before),
+        "{before:?} -> {after:?}"
+    );
+    assert!(f.effective_sample_size() < 256.0);
+}
+
+#[test]
+fn two_range_only_rings_fix_a_position() {
+    // Sequenced-colour markers: range only. Two teammates at known places; the robot's prior is
+    // a 0.7 m blob. One ring leaves an arc; the other teammate's ring, seen 100 ms later, cuts
+    // it; the robot keeps seeing one or the other while it creeps forward.
+    let a = Vec2::new(4.0, 1.0);
+    let b = Vec2::new(1.0, 5.0);
+    // "The calculated distance is relatively accurate" (Section 2.2): 2 cm + 1 %.
+    let mut cfg = config();
+    cfg.sequenced_colour.range_sigma_m = 0.02;
+    cfg.sequenced_colour.range_sigma_rel = 0.01;
+    let mut f = ParticleFilter::<256>::new_checked(cfg, 8).unwrap();
+    let mut truth = Pose::new(1.0, 1.0, 0.5);
+    f.init_pose(Pose::new(1.5, 0.4, 0.5), 0.7, 0.1).unwrap();
+    let belief = |p: Vec2| {
+        TeammateBelief::new_checked(p, Covariance2::isotropic(0.0004), 0.9, Instant::ZERO).unwrap()
+    };
+    let mut rng = Rng::new(1);
+    let mut ring = |truth: Pose, target: Vec2, id: u8| Sighting {
+        target: SightingTarget::Robot(RobotId(id)),
+        kind: MarkerKind::SequencedColour,
+        range_m: (target - truth.position()).norm() + 0.01 * rng.normal(),
+        bearing_rad: None,
+    };
+    let d = OdometryDelta {
+        dx: 0.01,
+        dy: 0.0,
+        dtheta: 0.0,
+    };
+    let s = ring(truth, a, 1);
+    f.update_teammate(&s, &belief(a), Instant::ZERO).unwrap();
+    let one = f.estimate();
+    // One ring: the spread along it stays large.
+    assert!(one.covariance.xx + one.covariance.yy > 0.05, "{one:?}");
+    for k in 0..20 {
+        truth = step(truth, &d);
+        f.predict(&d).unwrap();
+        let (target, id) = if k % 2 == 0 { (b, 2) } else { (a, 1) };
+        let s = ring(truth, target, id);
+        f.update_teammate(&s, &belief(target), Instant::ZERO)
+            .unwrap();
+        f.resample_if_needed();
+    }
+    let two = f.estimate();
+    let e = (two.pose.position() - truth.position()).norm();
+    assert!(e < 0.1, "two rings: error {e}, {two:?}");
+    assert!(two.covariance.xx + two.covariance.yy < 0.02, "{two:?}");
+}
+
+#[test]
+fn single_colour_markers_only_count_at_short_range() {
+    let mut f = ParticleFilter::<128>::new_checked(config(), 1).unwrap();
+    f.init_pose(Pose::new(0.0, 0.0, 0.0), 0.1, 0.05).unwrap();
+    let belief =
+        TeammateBelief::new_checked(Vec2::new(5.0, 0.0), Covariance2::ZERO, 0.9, Instant::ZERO)
+            .unwrap();
+    let far = Sighting {
+        target: SightingTarget::Robot(RobotId(1)),
+        kind: MarkerKind::SingleColour,
+        range_m: 5.0,
+        bearing_rad: Some(0.0),
+    };
+    assert_eq!(
+        f.update_teammate(&far, &belief, Instant::ZERO),
+        Err(UpdateError::OutOfRange)
+    );
+    let as_landmark = Sighting {
+        kind: MarkerKind::Landmark,
+        ..far
+    };
+    assert_eq!(
+        f.update_teammate(&as_landmark, &belief, Instant::ZERO),
+        Err(UpdateError::WrongKind)
+    );
+    let stale = Instant::ZERO + Duration::from_secs(60);
+    let near = Sighting {
+        range_m: 2.0,
+        ..far
+    };
+    assert_eq!(
+        f.update_teammate(&near, &belief, stale),
+        Err(UpdateError::StaleBelief)
+    );
+}
+
+fn ess_after_teammate_sighting(sigma_teammate: f32, seed: u64, offset: (f32, f32)) -> f32 {
+    let mut f = ParticleFilter::<256>::new_checked(config(), seed).unwrap();
+    f.init_pose(Pose::new(offset.0, offset.1, 0.0), 0.4, 0.1)
+        .unwrap();
+    let belief = TeammateBelief::new_checked(
+        Vec2::new(2.0, 0.5),
+        Covariance2::isotropic(sigma_teammate * sigma_teammate),
+        0.8,
+        Instant::ZERO,
+    )
+    .unwrap();
+    let s = Sighting {
+        target: SightingTarget::Robot(RobotId(1)),
+        kind: MarkerKind::SingleColour,
+        range_m: (2.0f32 * 2.0 + 0.25).sqrt(),
+        bearing_rad: Some(0.5f32.atan2(2.0)),
+    };
+    f.update_teammate(&s, &belief, Instant::ZERO)
+        .unwrap()
+        .effective_sample_size
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Eq. 4: the teammate is an uncertain landmark. A larger teammate covariance gives a
+    /// flatter likelihood: the effective sample size after the update never falls.
+    #[test]
+    fn teammate_uncertainty_widens_the_likelihood(
+        s1 in 0.0f32..1.0, extra in 0.05f32..2.0, seed in 0u64..1000,
+        ox in -0.5f32..0.5, oy in -0.5f32..0.5,
+    ) {
+        let tight = ess_after_teammate_sighting(s1, seed, (ox, oy));
+        let wide = ess_after_teammate_sighting(s1 + extra, seed, (ox, oy));
+        prop_assert!(wide >= tight * 0.999, "σ {s1} -> {}: ESS {tight} -> {wide}", s1 + extra);
+    }
+}
+
+#[test]
+fn an_unknown_teammate_changes_almost_nothing() {
+    // σ = 62.9 m (the wire's "unknown"): the sighting carries no information.
+    let ess = ess_after_teammate_sighting(62.9, 1, (0.0, 0.0));
+    assert!(ess > 0.99 * 256.0, "{ess}");
+    let sharp = ess_after_teammate_sighting(0.01, 1, (0.0, 0.0));
+    assert!(sharp < 0.5 * 256.0, "{sharp}");
+}
+
+#[test]
+fn validity_falls_with_a_dead_camera_and_rises_with_sightings() {
+    let map = map();
+    let mut rng = Rng::new(3);
+    let mut truth = Pose::new(0.0, 0.0, 0.0);
+    let mut f = ParticleFilter::<256>::new_checked(config(), 2).unwrap();
+    f.init_pose(truth, 0.3, 0.1).unwrap();
+    let mut now = Instant::ZERO;
+    assert!(f.validity(now) < 0.01, "nothing recognised yet");
+    drive(&mut f, &mut truth, &mut now, 50, &mut rng, &map);
+    let q_seen = f.validity(now);
+    assert!(q_seen > 0.5, "{q_seen}");
+
+    // The camera dies; the robot first stands still (its particles do not spread), then moves.
+    let mut last = q_seen;
+    for k in 0..60 {
+        now += Duration::from_millis(500);
+        if k >= 30 {
+            f.predict(&OdometryDelta {
+                dx: 0.05,
+                dy: 0.0,
+                dtheta: 0.02,
+            })
+            .unwrap();
+        }
+        let q = f.validity(now);
+        assert!(q <= last + 1e-6, "q rose without sightings: {last} -> {q}");
+        assert!(q > 0.0 && q < 1.0);
+        last = q;
+    }
+    assert!(last < 0.3 * q_seen, "{q_seen} -> {last}");
+
+    // Sightings resume.
+    drive(&mut f, &mut truth, &mut now, 30, &mut rng, &map);
+    assert!(f.validity(now) > 0.5, "{}", f.validity(now));
+}
+
+#[test]
+fn belief_round_trips_through_the_protocol_without_gaining_confidence() {
+    let map = map();
+    let mut rng = Rng::new(4);
+    let mut truth = Pose::new(-1.0, 0.5, 0.7);
+    let mut f = ParticleFilter::<256>::new_checked(config(), 6).unwrap();
+    f.init_pose(truth, 0.2, 0.1).unwrap();
+    let mut now = Instant::ZERO;
+    drive(&mut f, &mut truth, &mut now, 20, &mut rng, &map);
+
+    let summary = f.summary(now);
+    let broadcast = summary
+        .to_broadcast(Slot(12), Alpha::from_alpha(0.03).unwrap())
+        .unwrap();
+    let key = TeamKey(*b"localization key");
+    let mut tx = Link::<8>::new(&key, RobotId(1), 0);
+    let mut rx = Link::<8>::new(&key, RobotId(2), 0);
+    let mut buf = [0u8; protocol::MAX_FRAME_LEN];
+    let wire = tx.encode(&Message::Pose(broadcast), &mut buf).unwrap();
+    let Message::Pose(received) = rx.accept(wire).unwrap().message else {
+        panic!("not a pose")
+    };
+    let belief = TeammateBelief::from_broadcast(&received, now);
+    let est = f.estimate();
+    assert!((belief.position - est.pose.position()).norm() < 0.001);
+    assert!(
+        belief.covariance.dominates(&est.covariance),
+        "{:?} vs {:?}",
+        belief.covariance,
+        est.covariance
+    );
+    assert!((belief.validity - f.validity(now)).abs() <= 1.0 / 256.0);
+}
+
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        Just(f32::NAN),
+        Just(f32::INFINITY),
+        Just(f32::NEG_INFINITY),
+        Just(f32::MAX),
+        Just(-f32::MAX),
+        Just(f32::MIN_POSITIVE),
+        Just(0.0),
+        -1e6f32..1e6,
+        -10.0f32..10.0,
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// Whatever the odometer, camera or radio hand in, the filter's outputs stay finite and q
+    /// stays inside (0, 1).
+    #[test]
+    fn no_input_makes_a_nan(
+        steps in proptest::collection::vec(
+            (any_f32(), any_f32(), any_f32(), any_f32(), any_f32(), any_f32(), any_f32(), 0u8..4),
+            1..12,
+        ),
+    ) {
+        let map = map();
+        let mut f = ParticleFilter::<64>::new_checked(config(), 1).unwrap();
+        f.init_uniform();
+        let mut now = Instant::ZERO;
+        for (a, b, c, r, br, px, cv, kind) in steps {
+            now += Duration::from_millis(50);
+            let _ = f.predict(&OdometryDelta { dx: a, dy: b, dtheta: c });
+            let _ = f.init_pose(Pose::new(px, a, b), cv.abs(), c);
+            let sighting = Sighting {
+                target: if kind == 0 { SightingTarget::Landmark(kind) } else { SightingTarget::Robot(RobotId(kind)) },
+                kind: [MarkerKind::Landmark, MarkerKind::SingleColour, MarkerKind::SequencedColour, MarkerKind::SingleColour][kind as usize],
+                range_m: r,
+                bearing_rad: if kind == 2 { None } else { Some(br) },
+            };
+            let _ = f.update_landmark(&sighting, &map, now);
+            if let Ok(belief) = TeammateBelief::new_checked(
+                Vec2::new(px, cv), Covariance2 { xx: cv.abs(), xy: 0.0, yy: a.abs() }, 0.5, now,
+            ) {
+                let _ = f.update_teammate(&sighting, &belief, now);
+            }
+            // A belief straight from the wire: any codes decode to a valid one.
+            let wire_belief = TeammateBelief {
+                position: Vec2::new(px, cv),
+                covariance: Covariance2 { xx: 3956.0, xy: 0.0, yy: 3956.0 },
+                validity: 0.5,
+                received_at: now,
+            };
+            let _ = f.update_teammate(&sighting, &wire_belief, now);
+            f.resample_if_needed();
+            let e = f.estimate();
+            prop_assert!(e.pose.is_finite(), "{e:?}");
+            prop_assert!(e.covariance.xx.is_finite() && e.covariance.xy.is_finite() && e.covariance.yy.is_finite());
+            let q = f.validity(now);
+            prop_assert!(q > 0.0 && q < 1.0, "{q}");
+            prop_assert!(f.effective_sample_size() >= 1.0 && f.effective_sample_size() <= 64.0);
+            let sum: f32 = f.particles().map(|(_, w)| w).sum();
+            prop_assert!((sum - 1.0).abs() < 1e-3, "weights sum {sum}");
+            let _ = f.summary(now);
+        }
+    }
+}
