@@ -376,6 +376,12 @@ impl ReplayResult {
 /// - Recovery injects only on a deep collapse (w_fast < 0.1 w_slow): on this data the milder
 ///   AMCL trigger replaced good particles of dependent robots after a few poor sightings.
 pub fn filter_config(bounds: Bounds) -> FilterConfig {
+    let env = |k: &str, d: f32| -> f32 {
+        std::env::var(k)
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(d)
+    };
     let camera = SensorNoise {
         range_sigma_m: 0.05,
         range_sigma_rel: 0.05,
@@ -397,7 +403,8 @@ pub fn filter_config(bounds: Bounds) -> FilterConfig {
         single_colour: camera,
         sequenced_colour: camera,
         likelihood_floor: 0.02,
-        teammate_speed_m_s: 0.5,
+        teammate_speed_m_s: env("TS", 0.5),
+        summary_sigma_floor_m: env("SF", 0.0),
         recovery_alpha_slow: 0.001,
         recovery_trigger: 0.9,
         bounds,

@@ -108,6 +108,12 @@ pub struct FilterConfig {
     pub teammate_speed_m_s: f32,
     /// Teammate beliefs older than this are refused ([`UpdateError::StaleBelief`]), seconds.
     pub teammate_max_age_s: f32,
+    /// The σ, metres, that [`ParticleFilter::summary`] adds in quadrature to the particles'
+    /// position covariance. A particle set's spread understates the filter's error (finitely
+    /// many particles, and errors the models leave out, such as an odometry scale error or a
+    /// camera's range bias): teammates that use the broadcast as a landmark (eq. 4) must not
+    /// trust it more than the error it really has.
+    pub summary_sigma_floor_m: f32,
     /// Validity: the position standard deviation σ₀ at which the spread factor is ½, metres.
     pub validity_sigma_m: f32,
     /// Validity: the time without sightings τ at which the recency factor is ½, seconds.
@@ -156,6 +162,7 @@ impl FilterConfig {
         bounds: Bounds::new(-10.0, -10.0, 10.0, 10.0),
         teammate_speed_m_s: 0.5,
         teammate_max_age_s: 5.0,
+        summary_sigma_floor_m: 0.05,
         validity_sigma_m: 0.2,
         validity_horizon_s: 10.0,
         validity_likelihood_rate: 0.1,
@@ -203,7 +210,9 @@ impl FilterConfig {
         if !self.bounds.is_valid() {
             return Err(ConfigError::Bounds);
         }
-        if !(finite_nonneg(&[self.teammate_speed_m_s]) && self.teammate_max_age_s > 0.0) {
+        if !(finite_nonneg(&[self.teammate_speed_m_s, self.summary_sigma_floor_m])
+            && self.teammate_max_age_s > 0.0)
+        {
             return Err(ConfigError::Teammate);
         }
         if !(self.validity_sigma_m > 0.0
@@ -238,7 +247,8 @@ pub enum ConfigError {
     Recovery,
     /// The bounds are empty or not finite.
     Bounds,
-    /// The teammate speed bound is negative, or the maximum age not positive.
+    /// The teammate speed bound or the summary's σ floor is negative, or the maximum age not
+    /// positive.
     Teammate,
     /// A validity parameter is not positive and finite (the rate not in (0, 1]).
     Validity,
@@ -253,7 +263,9 @@ impl fmt::Display for ConfigError {
             ConfigError::Resampling => "the resampling threshold must be in (0, 1]",
             ConfigError::Recovery => "recovery rates must satisfy 0 <= slow < fast <= 1",
             ConfigError::Bounds => "the bounds must be finite and non-empty",
-            ConfigError::Teammate => "the teammate speed bound and maximum age are out of range",
+            ConfigError::Teammate => {
+                "teammate speed bound, maximum age or summary sigma floor out of range"
+            }
             ConfigError::Validity => "validity parameters must be positive and finite",
         })
     }
@@ -1097,11 +1109,16 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     /// The belief summary for the pose broadcast: mean pose, q, and the position covariance
-    /// quantized so that teammates never trust it more than this filter does.
+    /// widened by [`FilterConfig::summary_sigma_floor_m`] and quantized so that teammates never
+    /// trust it more than this filter does.
     pub fn summary(&self, now: Instant) -> BeliefSummary {
         let estimate = self.estimate();
         let q = self.validity_with(&estimate, now);
-        BeliefSummary::new(estimate.pose, estimate.covariance, q)
+        let floor = self.config.summary_sigma_floor_m;
+        let mut covariance = estimate.covariance;
+        covariance.xx += floor * floor;
+        covariance.yy += floor * floor;
+        BeliefSummary::new(estimate.pose, covariance, q)
     }
 
     /// When the last sighting was used, if any.
