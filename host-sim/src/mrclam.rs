@@ -372,16 +372,15 @@ impl ReplayResult {
 /// - Range error grows with range (robust σ ≈ 0.07 m at 1-2 m, ≈ 0.2 m at 4-6 m) and depends
 ///   on where the barcode is in the image; bearing error is ≈ 0.01 rad. σ_range = 0.05 +
 ///   0.05 r and σ_bearing = 0.02 rad; the heavy tails are left to the robust likelihood.
-/// - Teammates move at up to ≈ 0.5 m/s between their broadcasts.
+/// - Teammates move at up to 0.1 m/s between their broadcasts (the fastest command in the
+///   dataset is 0.086 m/s).
+/// - A broadcast adds 0.15 m in quadrature to the particles' spread: the independent robots'
+///   spread is a few centimetres while their error is 0.1 to 0.2 m (landmark gaps of up to
+///   50 s, range errors that depend on where the barcode is in the image), and a teammate must
+///   not trust them more than that.
 /// - Recovery injects only on a deep collapse (w_fast < 0.1 w_slow): on this data the milder
 ///   AMCL trigger replaced good particles of dependent robots after a few poor sightings.
 pub fn filter_config(bounds: Bounds) -> FilterConfig {
-    let env = |k: &str, d: f32| -> f32 {
-        std::env::var(k)
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(d)
-    };
     let camera = SensorNoise {
         range_sigma_m: 0.05,
         range_sigma_rel: 0.05,
@@ -403,8 +402,8 @@ pub fn filter_config(bounds: Bounds) -> FilterConfig {
         single_colour: camera,
         sequenced_colour: camera,
         likelihood_floor: 0.02,
-        teammate_speed_m_s: env("TS", 0.5),
-        summary_sigma_floor_m: env("SF", 0.0),
+        teammate_speed_m_s: 0.1,
+        summary_sigma_floor_m: 0.15,
         recovery_alpha_slow: 0.001,
         recovery_trigger: 0.9,
         bounds,
