@@ -1133,3 +1133,68 @@ impl<const N: usize> ParticleFilter<N> {
             .map(|p| (Pose::new(p.x, p.y, p.theta), p.weight))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Systematic resampling gives a particle of weight w either ⌊Nw⌋ or ⌈Nw⌉ copies (one
+        /// more or fewer at float rounding), and keeps N particles of equal weight.
+        #[test]
+        fn systematic_resampling_copies_by_weight(
+            raw in proptest::collection::vec(0.0f32..1.0, 64), seed in 0u64..1000,
+        ) {
+            let mut f = ParticleFilter::<64>::new(seed);
+            let total: f32 = raw.iter().sum::<f32>() + 1e-3;
+            for (i, p) in f.particles.iter_mut().enumerate() {
+                p.x = i as f32;
+                p.weight = (raw[i] + 1e-3 / 64.0) / total;
+            }
+            let weights: Vec<f32> = f.particles.iter().map(|p| p.weight).collect();
+            f.resample_systematic();
+            let mut copies = [0usize; 64];
+            for p in &f.particles {
+                copies[p.x as usize] += 1;
+                prop_assert!((p.weight - 1.0 / 64.0).abs() < 1e-9);
+            }
+            prop_assert_eq!(copies.iter().sum::<usize>(), 64);
+            for (i, w) in weights.iter().enumerate() {
+                let expected = w * 64.0;
+                let c = copies[i] as f32;
+                prop_assert!(c >= expected.floor() - 1.0 && c <= expected.ceil() + 1.0,
+                    "particle {i}: weight {w}, {c} copies");
+            }
+        }
+    }
+
+    #[test]
+    fn weights_stay_normalized_and_ess_in_range() {
+        let mut f = ParticleFilter::<128>::new(3);
+        f.init_uniform();
+        let map = {
+            let mut m = LandmarkMap::new();
+            m.add(super::super::Landmark {
+                id: 1,
+                position: Vec2::new(1.0, 2.0),
+                sigma_m: 0.0,
+            })
+            .unwrap();
+            m
+        };
+        let s = Sighting {
+            target: SightingTarget::Landmark(1),
+            kind: MarkerKind::Landmark,
+            range_m: 2.0,
+            bearing_rad: Some(0.3),
+        };
+        for _ in 0..50 {
+            let r = f.update_landmark(&s, &map, Instant::ZERO).unwrap();
+            let sum: f32 = f.particles.iter().map(|p| p.weight).sum();
+            assert!((sum - 1.0).abs() < 1e-4, "{sum}");
+            assert!(r.effective_sample_size >= 1.0 && r.effective_sample_size <= 128.0);
+            assert!(r.likelihood >= f.config.likelihood_floor * 0.999 && r.likelihood <= 1.0);
+        }
+    }
+}

@@ -58,6 +58,17 @@
 //! teammates[1] = Some(TeammateBelief::from_broadcast(&broadcast, now));
 //! # Ok::<(), Box<dyn core::error::Error>>(())
 //! ```
+//!
+//! The particle count is checked at compile time:
+//!
+//! ```compile_fail
+//! let filter = firmware_core::localization::ParticleFilter::<32>::new(1); // fewer than 64
+//! ```
+//!
+//! What is not supported: maps other than point landmarks (no occupancy grid or laser scan
+//! matching: a [`crate::sensors::RangeScan`] is for obstacle avoidance), heading from a
+//! teammate's broadcast (only its position is a landmark), and sightings of a teammate that
+//! report the observer to the teammate (each robot uses only what it sees itself).
 
 mod belief;
 mod fastmath;
