@@ -59,6 +59,10 @@ pub struct Args {
     /// Dependent robots see teammates' markers as sequenced-colour ones: range only.
     #[arg(long)]
     pub range_only: bool,
+    /// Use the recorded ranges as they are (by default they are read as depths along the
+    /// camera axis and turned into ranges).
+    #[arg(long)]
+    pub raw_range: bool,
 }
 
 /// Which teammates a dependent robot uses.
@@ -90,6 +94,18 @@ pub struct ReplayConfig {
     pub seed: u64,
     /// Teammate sightings as range only (sequenced-colour markers) instead of range and bearing.
     pub range_only: bool,
+    /// Use the dataset's "range" as recorded, instead of reading it as the depth along the
+    /// camera's axis ([`depth_to_range`]).
+    pub raw_range: bool,
+}
+
+/// The dataset's "range" is the barcode's depth along the camera axis, not its distance:
+/// against Vicon truth its relative error is `c - 0.46 b²` on every robot (b the bearing,
+/// c = 0.03 to 0.05), which is `cos b ≈ 1 - b²/2` of a depth. Dividing by `cos b` turns it into
+/// the range the measurement models expect, and shrinks the relative error's spread from about
+/// 4 % to 1-1.5 % (the on-axis scale offset c, a calibration, is left in).
+pub fn depth_to_range(depth: f32, bearing: f32) -> f32 {
+    depth / bearing.cos().max(0.5)
 }
 
 /// One robot's record: time (µs since the replay epoch) and values.
@@ -369,9 +385,11 @@ impl ReplayResult {
 ///   linearly with the angle turned (≈ 0.016 rad²/rad) plus ≈ 0.003 rad²/m travelled, and its
 ///   along-track error is ≈ 7·10⁻⁴ m²/m: the random-walk terms here are those, inflated about
 ///   1.5×, with no squared (Thrun) terms, so the noise does not depend on the predict rate.
-/// - Range error grows with range (robust σ ≈ 0.07 m at 1-2 m, ≈ 0.2 m at 4-6 m) and depends
-///   on where the barcode is in the image; bearing error is ≈ 0.01 rad. σ_range = 0.05 +
-///   0.05 r and σ_bearing = 0.02 rad; the heavy tails are left to the robust likelihood.
+/// - Recorded range error grows with range (robust σ ≈ 0.07 m at 1-2 m, ≈ 0.2 m at 4-6 m),
+///   mostly because it is a depth ([`depth_to_range`]); bearing error is ≈ 0.01 rad.
+///   σ_range = 0.05 + 0.05 r (kept from before the depth correction: tighter did not help,
+///   the on-axis scale offset remains) and σ_bearing = 0.02 rad; the heavy tails are left to
+///   the robust likelihood.
 /// - Teammates move at up to 0.1 m/s between their broadcasts (the fastest command in the
 ///   dataset is 0.086 m/s).
 /// - A broadcast adds 0.15 m in quadrature to the particles' spread: the independent robots'
@@ -555,6 +573,11 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
             }
             Event::Measurement(i, k) => {
                 let (_, subject, range, bearing) = data.robots[i].measurements[k];
+                let range = if config.raw_range {
+                    range
+                } else {
+                    depth_to_range(range, bearing)
+                };
                 let sighting = if (6..=20).contains(&subject) {
                     if !INDEPENDENT[i] {
                         continue; // dependent robots see no landmarks
@@ -664,6 +687,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             particles: args.particles,
             seed: args.seed,
             range_only: args.range_only,
+            raw_range: args.raw_range,
         };
         modes.insert(mode.name().into(), json_result(&replay(&data, &config)?));
     }
@@ -680,6 +704,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "particles": args.particles,
         "seed": args.seed,
         "teammate_markers": if args.range_only { "range_only" } else { "range_bearing" },
+        "ranges": if args.raw_range { "as recorded" } else { "recorded depth / cos(bearing)" },
         "misreads_dropped": data.misreads,
         "evaluation": evaluation,
         "modes": modes,
