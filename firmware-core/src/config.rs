@@ -21,3 +21,9 @@ pub const MAX_SCAN_BEAMS: usize = 181;
 
 /// Most waypoints of a travel route.
 pub const MAX_WAYPOINTS: usize = 16;
+
+// localization
+
+/// Particles in each robot's localization filter (`localization::ParticleFilter`'s `N`, 64 to
+/// 512): 128 fit a Cortex-M4F control step (about 3.3 KB of RAM) and localize on real data.
+pub const PARTICLES: usize = 128;

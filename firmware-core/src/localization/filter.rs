@@ -951,8 +951,11 @@ impl<const N: usize> ParticleFilter<N> {
     /// augmented MCL replaces `round(N · recovery_fraction)` random particles by
     /// particles drawn from the last sighting where there is one (see below), else uniformly in
     /// the bounds, and restarts the short-term average from the long-term one, so that the
-    /// filter does not keep injecting while it reconverges. (AMCL resets both to 0; starting
-    /// both at the expected likelihood instead lets a filter that is still lost try again.)
+    /// filter does not keep injecting while it reconverges. (AMCL resets both averages to 0,
+    /// after which it cannot detect a collapse until the slow one has grown back; restarting
+    /// only the fast one lets a filter that is still lost try again some 1/α_fast updates
+    /// later. Both averages start at ½, what a localized filter expects, so a filter that starts
+    /// lost or wrongly sure injects at once.)
     ///
     /// Recovery particles from a sighting: a range-and-bearing sighting of a known point puts
     /// the robot on a circle around it with its heading tied to the direction (a 1-D family),
@@ -1167,6 +1170,17 @@ mod tests {
                     "particle {i}: weight {w}, {c} copies");
             }
         }
+    }
+
+    #[test]
+    fn ram_is_26_bytes_a_particle_plus_a_fixed_part() {
+        assert_eq!(size_of::<Particle>(), 24);
+        let fixed = size_of::<ParticleFilter<64>>() - 64 * 26;
+        assert_eq!(
+            size_of::<ParticleFilter<512>>(),
+            512 * 26 + fixed
+        );
+        assert!(fixed < 256, "{fixed}");
     }
 
     #[test]
