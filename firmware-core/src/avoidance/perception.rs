@@ -1,0 +1,1 @@
+//! Perception for independent robots (in progress).
