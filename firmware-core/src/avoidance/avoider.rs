@@ -87,6 +87,9 @@ pub struct AvoiderParams {
     pub leave_angle: f32,
     /// Radians: when both ways round a new cluster differ by less, keep right.
     pub tie_band: f32,
+    /// Metres: two obstacles are one cluster (the robot does not try to pass between them) unless
+    /// the gap between their safety circles is at least this wide.
+    pub passage_slack: f32,
     /// Metres: engaged obstacles whose s is within this of the governing one's are blended in.
     pub blend_band: f32,
     /// No progress toward the goal for this long means stuck.
@@ -104,7 +107,7 @@ impl Default for AvoiderParams {
         Self {
             robot_radius: 0.25,
             safety_margin: 0.10,
-            reaction_time: 0.5,
+            reaction_time: 0.3,
             relative_speed_cap: 2.0,
             cruise_speed: 0.5,
             min_speed: 0.1,
@@ -114,6 +117,7 @@ impl Default for AvoiderParams {
             leave_margin: 0.1,
             leave_angle: 0.1,
             tie_band: 0.1,
+            passage_slack: 0.1,
             blend_band: 0.15,
             stuck_window: Duration::from_secs(15),
             progress_min: 0.1,
@@ -166,6 +170,7 @@ impl AvoiderParams {
         non_negative(self.leave_margin, 10.0, "leave_margin")?;
         non_negative(self.leave_angle, 1.0, "leave_angle")?;
         non_negative(self.tie_band, 1.0, "tie_band")?;
+        non_negative(self.passage_slack, 100.0, "passage_slack")?;
         non_negative(self.blend_band, 100.0, "blend_band")?;
         if self.stuck_window.micros() <= 0 {
             return Err(ParamsError {
@@ -235,6 +240,8 @@ struct Record {
     anchor: Vec2,
     rotation: Rotation,
     engaged: bool,
+    /// It governed the last step's command.
+    governing: bool,
     last_engaged: Instant,
 }
 
@@ -247,6 +254,8 @@ struct Work {
     d: f32,
     /// Cycle radius.
     r: f32,
+    /// Safety radius: size + robot radius + margin.
+    safety: f32,
     /// d − r.
     s: f32,
     in_range: bool,
@@ -261,6 +270,7 @@ const EMPTY_WORK: Work = Work {
     q: Vec2::new(0.0, 0.0),
     d: 0.0,
     r: 0.0,
+    safety: 0.0,
     s: 0.0,
     in_range: false,
     record: None,
@@ -416,7 +426,9 @@ impl Avoider {
             let q = o.core_point(p);
             let d = norm(p - q);
             let safety = o.size() + prm.robot_radius + prm.safety_margin;
-            let rel_speed = norm(velocity - o.velocity());
+            // The larger of the actual and the intended relative speed: slowing down to turn
+            // must not shrink the cycle under the robot (that would chatter).
+            let rel_speed = norm(velocity - o.velocity()).max(norm(free_velocity - o.velocity()));
             let mut r =
                 time_variable_radius(safety, rel_speed, prm.reaction_time, prm.relative_speed_cap);
             let goal_gap = norm(goal - o.core_point(goal));
@@ -429,6 +441,7 @@ impl Avoider {
                 q,
                 d,
                 r,
+                safety,
                 s: d - r,
                 in_range: d - r <= prm.lookahead,
                 ..EMPTY_WORK
@@ -471,7 +484,17 @@ impl Avoider {
                 else {
                     continue;
                 };
-                if wi.in_range && wj.in_range && core_distance(oi, oj) < wi.r + wj.r {
+                // Hysteresis: a robot already passing between two obstacles (it remembers
+                // opposite senses for them) keeps the passage until it is narrower than the two
+                // safety circles themselves, not merely narrower than the slack.
+                let sense = |w: &Work| {
+                    w.record
+                        .and_then(|k| self.records.get(k))
+                        .map(|r| r.rotation)
+                };
+                let passing = matches!((sense(wi), sense(wj)), (Some(a), Some(b)) if a != b);
+                let slack = if passing { 0.0 } else { prm.passage_slack };
+                if core_distance(oi, oj) < wi.safety + wj.safety + slack {
                     union(&mut parent, i, j);
                 }
             }
@@ -499,7 +522,7 @@ impl Avoider {
             };
         }
         self.assign_rotations(work, obs, p, free_velocity);
-        let mut desired = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
+        let (mut desired, mut gov) = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
 
         // Rule 2, second pass: does following the field run into another cycle?
         for _ in 0..2 {
@@ -522,11 +545,11 @@ impl Avoider {
             if !added {
                 break;
             }
-            self.assign_rotations(work, obs, p, desired.velocity());
-            desired = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
+            self.assign_rotations(work, obs, p, free_velocity);
+            (desired, gov) = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
         }
 
-        self.remember(work, obs, now);
+        self.remember(work, obs, now, gov);
         if !vec_within(desired.velocity(), MAX_SPEED_M_S) {
             return Steer::Invalid; // unreachable with validated inputs; never hand on a NaN
         }
@@ -537,6 +560,7 @@ impl Avoider {
     fn release_all(&mut self) {
         for r in self.records.iter_mut() {
             r.engaged = false;
+            r.governing = false;
         }
     }
 
@@ -584,24 +608,26 @@ impl Avoider {
                 continue;
             }
             let cluster = wi.cluster;
-            // A sense already given this step, else the best remembered one (engaged last step
-            // first, then nearest its cycle), else a fresh choice.
+            // A sense already given this step, else the best remembered one (that of the obstacle
+            // which governed last step, else of one engaged last step, else of the one nearest
+            // its cycle), else a fresh choice.
             let mut given = work
                 .iter()
                 .find(|w| w.cluster == cluster && w.rotation.is_some())
                 .and_then(|w| w.rotation);
             if given.is_none() {
-                let mut best: Option<(bool, f32, Rotation)> = None;
-                for w in work.iter().filter(|w| w.in_range && w.cluster == cluster) {
+                let mut best: Option<((bool, bool), f32, Rotation)> = None;
+                for w in work.iter().filter(|w| w.cluster == cluster) {
                     let Some(rec) = w.record.and_then(|k| self.records.get(k)) else {
                         continue;
                     };
+                    let key = (rec.governing, rec.engaged);
                     let better = match best {
                         None => true,
-                        Some((e, s, _)) => (rec.engaged && !e) || (rec.engaged == e && w.s < s),
+                        Some((k, s, _)) => key > k || (key == k && w.s < s),
                     };
                     if better {
-                        best = Some((rec.engaged, w.s, rec.rotation));
+                        best = Some((key, w.s, rec.rotation));
                     }
                 }
                 given = best.map(|(_, _, r)| r);
@@ -610,10 +636,7 @@ impl Avoider {
                 Some(r) => r,
                 None => self.choose_rotation(work, obs, p, motion, cluster),
             };
-            for w in work
-                .iter_mut()
-                .filter(|w| w.in_range && w.cluster == cluster)
-            {
+            for w in work.iter_mut().filter(|w| w.cluster == cluster) {
                 w.rotation = Some(rotation);
             }
         }
@@ -644,7 +667,7 @@ impl Avoider {
         }
         let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
         for (w, o) in work.iter().zip(obs) {
-            if !(w.in_range && w.cluster == cluster) {
+            if w.cluster != cluster {
                 continue;
             }
             let phi_q = angle_between(reference, w.q - p);
@@ -680,7 +703,7 @@ impl Avoider {
         goal_dir: Vec2,
         free_speed: f32,
         free_velocity: Vec2,
-    ) -> Steer {
+    ) -> (Steer, Option<usize>) {
         let prm = &self.params;
         let mut gov: Option<usize> = None;
         for (i, w) in work.iter().enumerate() {
@@ -689,9 +712,10 @@ impl Avoider {
             }
         }
         let (Some(g), Some(gw)) = (gov, gov.and_then(|g| work.get(g))) else {
-            return Steer::Free {
+            let free = Steer::Free {
                 velocity: free_velocity,
             };
+            return (free, None);
         };
         let speed_cap = free_speed.max(prm.min_speed);
         let mut sum = Vec2::zeros();
@@ -744,21 +768,23 @@ impl Avoider {
             (Some(o), None) => (o.source(), Rotation::CounterClockwise),
             (None, _) => (ObstacleSource::Scan, Rotation::CounterClockwise),
         };
-        Steer::Avoiding {
+        let steer = Steer::Avoiding {
             velocity,
             governing,
             rotation,
-        }
+        };
+        (steer, Some(g))
     }
 
     /// Writes this step's engagements and senses back to the records.
-    fn remember(&mut self, work: &[Work], obs: &[Obstacle], now: Instant) {
-        // Records not seen this step are of obstacles gone or out of range: forget them, unless
-        // they are only out of this step's list but still remembered (kept for `sense_memory`).
+    fn remember(&mut self, work: &[Work], obs: &[Obstacle], now: Instant, gov: Option<usize>) {
+        // Records of obstacles not engaged this step are kept for `sense_memory`.
         for r in self.records.iter_mut() {
             r.engaged = false;
+            r.governing = false;
         }
-        for (w, o) in work.iter().zip(obs) {
+        for (i, (w, o)) in work.iter().zip(obs).enumerate() {
+            let governing = gov == Some(i);
             let Some(rotation) = w.rotation else { continue };
             if !w.in_range {
                 continue;
@@ -766,6 +792,7 @@ impl Avoider {
             if let Some(rec) = w.record.and_then(|k| self.records.get_mut(k)) {
                 rec.rotation = rotation;
                 rec.anchor = w.q;
+                rec.governing = governing;
                 if w.engaged {
                     rec.engaged = true;
                     rec.last_engaged = now;
@@ -776,6 +803,7 @@ impl Avoider {
                     anchor: w.q,
                     rotation,
                     engaged: true,
+                    governing,
                     last_engaged: now,
                 };
                 if self.records.push(rec).is_err() {

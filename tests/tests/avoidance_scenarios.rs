@@ -1,0 +1,273 @@
+//! The avoidance promise, scenario by scenario, in a kinematic world (`avoidance_world`): each
+//! robot runs the firmware's `Avoider` and `BodyController` at 20 Hz.
+//!
+//! - A robot heading to a goal behind an obstacle never comes closer than its safety distance
+//!   (obstacle radius + robot radius + safety margin) and reaches the goal, for wheeled and
+//!   legged bodies, whatever side the obstacle is offset to; it never changes its sense of rotation
+//!   round an obstacle (no chattering).
+//! - Two robots meeting head-on pass without touching, and both arrive.
+//! - Walls: a corridor with an obstacle, a wall across the way.
+//! - A goal it cannot reach is reported, never silently circled.
+
+mod avoidance_world;
+
+use avoidance_world::*;
+use firmware_core::avoidance::{AvoiderParams, ObstacleSource, Rotation, StuckReason};
+use firmware_core::geometry::{Pose, Vec2};
+use firmware_core::time::Duration;
+
+const MARGIN: f32 = 0.10; // AvoiderParams::default().safety_margin
+
+fn secs(s: i64) -> Duration {
+    Duration::from_secs(s)
+}
+
+#[test]
+fn default_margin_is_what_these_tests_assume() {
+    assert_eq!(AvoiderParams::default().safety_margin, MARGIN);
+}
+
+#[test]
+fn goal_behind_an_obstacle_wheeled() {
+    for offset in [-0.3f32, -0.1, 0.0, 0.05, 0.2, 0.4] {
+        let mut w = World::new(vec![post(0, 3.0, offset, 0.4)]);
+        w.robots.push(Robot::wheeled(
+            Pose::new(0.0, 0.0, 0.0),
+            Vec2::new(6.0, 0.0),
+        ));
+        w.run(secs(60));
+        let r = &w.robots[0];
+        assert_eq!(r.outcome, Some(Outcome::Arrived), "offset {offset}");
+        assert!(
+            r.min_clearance >= MARGIN,
+            "offset {offset}: clearance {} below the margin",
+            r.min_clearance
+        );
+        assert!(r.avoiding_steps > 0, "offset {offset}: never avoided");
+        assert_eq!(r.sense_flips(), 0, "offset {offset}: sense changed");
+        // The side: an obstacle left of the line (offset > 0) is passed on the right,
+        // counter-clockwise; a tie keeps right too.
+        let sense = r.senses[&ObstacleSource::Map(0)][0];
+        let expected = if offset >= -0.05 {
+            Rotation::CounterClockwise
+        } else {
+            Rotation::Clockwise
+        };
+        assert_eq!(sense, expected, "offset {offset}");
+        let ratio = r.path_length / 6.0;
+        assert!(ratio < 1.25, "offset {offset}: path ratio {ratio}");
+        println!(
+            "offset {offset:+.2}: clearance {:.3} m, path ratio {ratio:.3}, {:.1} s",
+            r.min_clearance,
+            r.steps as f32 * 0.05
+        );
+    }
+}
+
+#[test]
+fn goal_behind_an_obstacle_legged() {
+    for offset in [-0.2f32, 0.0, 0.15] {
+        let mut w = World::new(vec![post(0, 2.0, offset, 0.3)]);
+        w.robots
+            .push(Robot::legged(Pose::new(0.0, 0.0, 0.0), Vec2::new(4.0, 0.0)));
+        w.run(secs(90));
+        let r = &w.robots[0];
+        assert_eq!(r.outcome, Some(Outcome::Arrived), "offset {offset}");
+        assert!(r.min_clearance >= MARGIN, "clearance {}", r.min_clearance);
+        assert_eq!(r.sense_flips(), 0);
+    }
+}
+
+#[test]
+fn head_on_robots_pass_without_touching() {
+    for (offset, legged) in [(0.0f32, false), (0.05, false), (-0.2, false), (0.0, true)] {
+        let mut w = World::new(vec![]);
+        let (a, b) = if legged {
+            (
+                Robot::legged(Pose::new(-3.0, 0.0, 0.0), Vec2::new(4.0, offset)),
+                Robot::legged(
+                    Pose::new(3.0, offset, std::f32::consts::PI),
+                    Vec2::new(-4.0, 0.0),
+                ),
+            )
+        } else {
+            (
+                Robot::wheeled(Pose::new(-4.0, 0.0, 0.0), Vec2::new(5.0, offset)),
+                Robot::wheeled(
+                    Pose::new(4.0, offset, std::f32::consts::PI),
+                    Vec2::new(-5.0, 0.0),
+                ),
+            )
+        };
+        w.robots.push(a);
+        w.robots.push(b);
+        w.run(secs(120));
+        for (i, r) in w.robots.iter().enumerate() {
+            assert_eq!(
+                r.outcome,
+                Some(Outcome::Arrived),
+                "robot {i}, offset {offset}"
+            );
+            assert!(
+                r.min_robot_gap > 0.0,
+                "robot {i}, offset {offset}: touched (gap {})",
+                r.min_robot_gap
+            );
+            assert_eq!(r.sense_flips(), 0, "robot {i}: sense changed");
+        }
+        println!(
+            "head-on offset {offset:+.2} legged {legged}: least gap between the robots {:.3} m",
+            w.robots[0].min_robot_gap
+        );
+        // Each kept the other at its safety distance, give or take the reaction of both.
+        assert!(
+            w.robots[0].min_robot_gap >= MARGIN,
+            "gap {}",
+            w.robots[0].min_robot_gap
+        );
+    }
+}
+
+#[test]
+fn crossing_robots_do_not_touch() {
+    let mut w = World::new(vec![]);
+    w.robots.push(Robot::wheeled(
+        Pose::new(-3.0, 0.0, 0.0),
+        Vec2::new(3.0, 0.0),
+    ));
+    w.robots.push(Robot::wheeled(
+        Pose::new(0.0, -3.0, std::f32::consts::FRAC_PI_2),
+        Vec2::new(0.0, 3.0),
+    ));
+    w.run(secs(60));
+    for r in &w.robots {
+        assert_eq!(r.outcome, Some(Outcome::Arrived));
+        assert!(r.min_robot_gap > 0.0, "gap {}", r.min_robot_gap);
+    }
+    println!("crossing: least gap {:.3} m", w.robots[0].min_robot_gap);
+}
+
+#[test]
+fn corridor_with_an_obstacle() {
+    // Walls at y = ±1.2, an obstacle near one wall: the way is between it and the other wall.
+    let obstacles = vec![
+        wall(0, (-1.0, 1.2), (10.0, 1.2), 0.05),
+        wall(1, (-1.0, -1.2), (10.0, -1.2), 0.05),
+        post(2, 4.0, -0.6, 0.35),
+    ];
+    let mut w = World::new(obstacles);
+    w.robots.push(Robot::wheeled(
+        Pose::new(0.0, 0.0, 0.0),
+        Vec2::new(8.0, 0.0),
+    ));
+    w.run(secs(60));
+    let r = &w.robots[0];
+    assert_eq!(r.outcome, Some(Outcome::Arrived));
+    assert!(r.min_clearance >= MARGIN, "clearance {}", r.min_clearance);
+    assert_eq!(r.sense_flips(), 0);
+    println!(
+        "corridor: clearance {:.3}, path ratio {:.3}",
+        r.min_clearance,
+        r.path_length / 8.0
+    );
+}
+
+#[test]
+fn wall_across_the_way() {
+    // A 3 m wall between start and goal, off-centre: the robot goes round its nearer end.
+    let mut w = World::new(vec![wall(0, (2.5, -1.0), (2.5, 2.0), 0.05)]);
+    w.robots.push(Robot::wheeled(
+        Pose::new(0.0, 0.0, 0.0),
+        Vec2::new(5.0, 0.0),
+    ));
+    w.run(secs(60));
+    let r = &w.robots[0];
+    assert_eq!(r.outcome, Some(Outcome::Arrived));
+    assert!(r.min_clearance >= MARGIN, "clearance {}", r.min_clearance);
+    assert_eq!(r.sense_flips(), 0);
+    println!(
+        "wall: clearance {:.3}, path ratio {:.3}",
+        r.min_clearance,
+        r.path_length / 5.0
+    );
+}
+
+#[test]
+fn overlapping_obstacles_are_rounded_as_one() {
+    // Three posts too close to pass between, in a row across the way, the goal behind the middle.
+    let obstacles = vec![
+        post(0, 3.0, -0.7, 0.3),
+        post(1, 3.0, 0.0, 0.3),
+        post(2, 3.0, 0.7, 0.3),
+    ];
+    let mut w = World::new(obstacles);
+    w.robots.push(Robot::wheeled(
+        Pose::new(0.0, 0.1, 0.0),
+        Vec2::new(6.0, 0.0),
+    ));
+    w.run(secs(60));
+    let r = &w.robots[0];
+    assert_eq!(r.outcome, Some(Outcome::Arrived));
+    assert!(r.min_clearance >= MARGIN, "clearance {}", r.min_clearance);
+    // One sense for the whole cluster.
+    let senses: std::collections::HashSet<_> = r.senses.values().flatten().collect();
+    assert_eq!(senses.len(), 1, "{:?}", r.senses);
+}
+
+#[test]
+fn goal_inside_an_obstacle_is_reported() {
+    let mut w = World::new(vec![post(0, 3.0, 0.0, 0.4)]);
+    w.robots.push(Robot::wheeled(
+        Pose::new(0.0, 0.0, 0.0),
+        Vec2::new(3.2, 0.0),
+    ));
+    w.run(secs(30));
+    let r = &w.robots[0];
+    assert_eq!(r.outcome, Some(Outcome::Stuck(StuckReason::GoalBlocked)));
+}
+
+#[test]
+fn goal_in_a_closed_pocket_is_reported_stuck() {
+    // The goal sits inside a ring of overlapping posts: no way in.
+    let mut obstacles = Vec::new();
+    for k in 0..12 {
+        let a = k as f32 * std::f32::consts::TAU / 12.0;
+        obstacles.push(post(k, 4.0 + 1.5 * a.cos(), 1.5 * a.sin(), 0.35));
+    }
+    let mut w = World::new(obstacles);
+    w.robots.push(Robot::wheeled(
+        Pose::new(0.0, 0.0, 0.0),
+        Vec2::new(4.0, 0.0),
+    ));
+    w.run(secs(120));
+    let r = &w.robots[0];
+    assert_eq!(r.outcome, Some(Outcome::Stuck(StuckReason::NoProgress)));
+    assert!(r.min_clearance >= MARGIN, "clearance {}", r.min_clearance);
+}
+
+#[test]
+fn laser_only_robot_avoids_what_it_sees() {
+    // An independent robot without a map: obstacles from its own scan, re-extracted every step.
+    for offset in [0.0f32, -0.15, 0.25] {
+        let mut w = World::new(vec![
+            post(0, 3.0, offset, 0.35),
+            wall(1, (-1.0, -1.5), (8.0, -1.5), 0.05),
+        ]);
+        let mut r = Robot::wheeled(Pose::new(0.0, 0.0, 0.0), Vec2::new(6.0, 0.0));
+        r.perception = Perception::Laser;
+        w.robots.push(r);
+        w.run(secs(60));
+        let r = &w.robots[0];
+        assert_eq!(r.outcome, Some(Outcome::Arrived), "offset {offset}");
+        assert!(
+            r.min_clearance >= MARGIN,
+            "offset {offset}: clearance {}",
+            r.min_clearance
+        );
+        println!(
+            "laser, offset {offset:+.2}: clearance {:.3}, path ratio {:.3}",
+            r.min_clearance,
+            r.path_length / 6.0
+        );
+    }
+}
