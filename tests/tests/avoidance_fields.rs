@@ -1,10 +1,12 @@
 //! Random obstacle fields: a robot either reaches its goal or says it is stuck, never fails
 //! silently, and never comes closer to an obstacle than its safety margin.
 //!
-//! 120 seeded fields (xoshiro128++ from the firmware's own `rng`, so the set is the same on every
-//! machine): a wheeled robot crosses a 10 m × 6 m area among 5-12 posts (radius 0.15-0.6 m,
-//! overlapping ones allowed) and, in about a third of the fields, a wall 1-3 m long at a random
-//! angle. Posts whose safety circle would cover the start or the goal are redrawn.
+//! Seeded fields (xoshiro128++ from the firmware's own `rng`, so the sets are the same on every
+//! machine): a robot crosses a 10 m × 6 m area among posts of radius 0.15-0.6 m (overlapping ones
+//! allowed) and walls 1-3 m long at random angles. Sparse: 5-12 posts and, in a third of the
+//! fields, a wall (120 fields for a wheeled robot, 40 for a legged one). Dense: 10-14 posts and two
+//! walls (120 fields, wheeled). Posts whose safety circle would cover the start or the goal are
+//! redrawn.
 //!
 //! Printed with `-- --nocapture`: the least clearance (distance to an obstacle's surface minus the
 //! robot's radius, least over every step's chord of every run), the path-length ratio (path over
@@ -22,7 +24,27 @@ use firmware_core::rng::Rng;
 use firmware_core::time::Duration;
 use std::collections::VecDeque;
 
-const RUNS: u64 = 120;
+/// How a set of fields is drawn.
+#[derive(Debug, Clone, Copy)]
+struct Spec {
+    name: &'static str,
+    /// Least and most posts.
+    posts: (u32, u32),
+    /// Walls: none, one in a third of the fields (`0`), or this many in every field.
+    walls: u32,
+}
+
+const SPARSE: Spec = Spec {
+    name: "sparse",
+    posts: (5, 12),
+    walls: 0,
+};
+
+const DENSE: Spec = Spec {
+    name: "dense",
+    posts: (10, 14),
+    walls: 2,
+};
 
 struct Field {
     obstacles: Vec<Obstacle>,
@@ -30,15 +52,20 @@ struct Field {
     goal: Vec2,
 }
 
-fn field(seed: u64) -> Field {
-    let mut rng = Rng::new(0xF1E1D ^ seed);
+fn field(spec: Spec, seed: u64) -> Field {
+    let mut rng = Rng::new(0xF1E1D ^ seed ^ ((spec.walls as u64) << 40));
     let start = Vec2::new(0.0, rng.uniform_in(-1.0, 1.0));
     let goal = Vec2::new(10.0, rng.uniform_in(-1.0, 1.0));
     let p = AvoiderParams::default();
     let keep_off = p.robot_radius + p.safety_margin + 0.05;
     let mut obstacles = Vec::new();
     let mut id = 0u16;
-    if rng.below(3) == 0 {
+    let walls = if spec.walls == 0 {
+        u32::from(rng.below(3) == 0)
+    } else {
+        spec.walls
+    };
+    for _ in 0..walls {
         let c = Vec2::new(rng.uniform_in(3.0, 7.0), rng.uniform_in(-1.5, 1.5));
         let a = rng.uniform_in(0.0, std::f32::consts::PI);
         let half = 0.5 * rng.uniform_in(1.0, 3.0);
@@ -51,7 +78,7 @@ fn field(seed: u64) -> Field {
         ));
         id += 1;
     }
-    let n = obstacles.len() + 5 + rng.below(8) as usize;
+    let n = obstacles.len() + (spec.posts.0 + rng.below(spec.posts.1 - spec.posts.0 + 1)) as usize;
     let mut tries = 0;
     while obstacles.len() < n && tries < 1000 {
         tries += 1;
@@ -108,91 +135,179 @@ fn path_exists(f: &Field, inflate: f32) -> bool {
     false
 }
 
-#[test]
-fn random_fields_arrive_or_report_stuck() {
-    let params = AvoiderParams::default();
-    let mut arrived = 0usize;
-    let mut stuck_no_progress = 0usize;
-    let mut stuck_blocked = 0usize;
-    let mut stuck_with_path = 0usize;
-    let mut silent = 0usize;
-    let mut min_clearance = f32::INFINITY;
-    let mut ratios = Vec::new();
-    let mut flips = 0usize;
-    for seed in 0..RUNS {
-        let f = field(seed);
+/// The figures of one set of runs.
+struct Figures {
+    runs: usize,
+    arrived: usize,
+    stuck_no_progress: usize,
+    stuck_blocked: usize,
+    stuck_with_path: usize,
+    silent: usize,
+    min_clearance: f32,
+    ratios: Vec<f32>,
+    flips: usize,
+}
+
+fn run_set(spec: Spec, runs: u64, legged: bool) -> Figures {
+    let params = if legged {
+        *Robot::legged(Pose::default(), Vec2::zeros())
+            .avoider
+            .params()
+    } else {
+        AvoiderParams::default()
+    };
+    let mut fig = Figures {
+        runs: runs as usize,
+        arrived: 0,
+        stuck_no_progress: 0,
+        stuck_blocked: 0,
+        stuck_with_path: 0,
+        silent: 0,
+        min_clearance: f32::INFINITY,
+        ratios: Vec::new(),
+        flips: 0,
+    };
+    for seed in 0..runs {
+        let f = field(spec, seed);
         let mut w = World::new(f.obstacles.clone());
         let heading = (f.goal - f.start).y.atan2((f.goal - f.start).x);
-        w.robots.push(Robot::wheeled(
-            Pose::new(f.start.x, f.start.y, heading),
-            f.goal,
-        ));
-        w.run(Duration::from_secs(150));
+        let start = Pose::new(f.start.x, f.start.y, heading);
+        w.robots.push(if legged {
+            Robot::legged(start, f.goal)
+        } else {
+            Robot::wheeled(start, f.goal)
+        });
+        let limit = if legged { 400 } else { 150 };
+        w.run(Duration::from_secs(limit));
         let r = &w.robots[0];
-        min_clearance = min_clearance.min(r.min_clearance);
-        flips += r.sense_flips();
+        fig.min_clearance = fig.min_clearance.min(r.min_clearance);
+        fig.flips += r.sense_flips();
+        let ratio = r.path_length / (f.goal - f.start).norm();
         if std::env::var_os("VERBOSE").is_some() {
             println!(
-                "seed {seed}: {:?} clearance {:.3} ratio {:.3} flips {}",
+                "{} seed {seed}: {:?} clearance {:.3} ratio {ratio:.3} flips {}",
+                spec.name,
                 r.outcome,
                 r.min_clearance,
-                r.path_length / (f.goal - f.start).norm(),
                 r.sense_flips()
             );
         }
         match r.outcome {
             Some(Outcome::Arrived) => {
-                arrived += 1;
-                ratios.push(r.path_length / (f.goal - f.start).norm());
+                fig.arrived += 1;
+                fig.ratios.push(ratio);
             }
             Some(Outcome::Stuck(why)) => {
                 match why {
-                    StuckReason::NoProgress => stuck_no_progress += 1,
-                    StuckReason::GoalBlocked => stuck_blocked += 1,
+                    StuckReason::NoProgress => fig.stuck_no_progress += 1,
+                    StuckReason::GoalBlocked => fig.stuck_blocked += 1,
                 }
                 let exists = path_exists(&f, params.robot_radius + params.safety_margin);
                 if exists {
-                    stuck_with_path += 1;
+                    fig.stuck_with_path += 1;
                 }
                 println!(
-                    "seed {seed}: stuck ({why:?}) at ({:.2}, {:.2}); a path existed: {exists}",
-                    r.pose.x, r.pose.y
+                    "{} seed {seed}: stuck ({why:?}) at ({:.2}, {:.2}); a path existed: {exists}",
+                    spec.name, r.pose.x, r.pose.y
                 );
             }
             _ => {
-                silent += 1;
-                println!("seed {seed}: SILENT FAILURE at {:?}", r.pose);
+                fig.silent += 1;
+                println!("{} seed {seed}: SILENT FAILURE at {:?}", spec.name, r.pose);
             }
         }
     }
-    ratios.sort_by(f32::total_cmp);
+    fig.ratios.sort_by(f32::total_cmp);
+    let ratios = &fig.ratios;
     let mean = ratios.iter().sum::<f32>() / ratios.len().max(1) as f32;
     let median = ratios.get(ratios.len() / 2).copied().unwrap_or(f32::NAN);
     let max = ratios.last().copied().unwrap_or(f32::NAN);
-    let share = arrived as f32 / RUNS as f32;
-    println!("random fields: {RUNS} runs");
     println!(
-        "  arrived {arrived} ({:.1} %), stuck {} (no progress {stuck_no_progress}, goal blocked {stuck_blocked}; \
-         a path existed for {stuck_with_path}), silent failures {silent}",
-        100.0 * share,
-        stuck_no_progress + stuck_blocked
+        "{} fields, {} body: {runs} runs",
+        spec.name,
+        if legged { "legged" } else { "wheeled" }
     );
     println!(
-        "  least clearance {min_clearance:.3} m (promised: {:.3} m)",
-        params.safety_margin
+        "  arrived {} ({:.1} %), stuck {} (no progress {}, goal blocked {}; a path existed for {}), \
+         silent failures {}",
+        fig.arrived,
+        100.0 * fig.arrived as f32 / fig.runs as f32,
+        fig.stuck_no_progress + fig.stuck_blocked,
+        fig.stuck_no_progress,
+        fig.stuck_blocked,
+        fig.stuck_with_path,
+        fig.silent
+    );
+    println!(
+        "  least clearance {:.3} m (promised: {:.3} m)",
+        fig.min_clearance, params.safety_margin
     );
     println!("  path ratio: mean {mean:.3}, median {median:.3}, max {max:.3}");
-    println!("  sense changes round one obstacle: {flips}");
+    println!("  sense changes round one obstacle: {}", fig.flips);
+    fig
+}
 
-    // The promise.
-    assert_eq!(silent, 0, "silent failures");
+impl Figures {
+    fn share(&self) -> f32 {
+        self.arrived as f32 / self.runs as f32
+    }
+
+    fn median_ratio(&self) -> f32 {
+        self.ratios
+            .get(self.ratios.len() / 2)
+            .copied()
+            .unwrap_or(f32::NAN)
+    }
+
+    /// What is promised whatever the field: no silent failure, the margin kept.
+    fn assert_promise(&self, margin: f32) {
+        assert_eq!(self.silent, 0, "silent failures");
+        assert!(
+            self.min_clearance >= margin,
+            "clearance {} below the margin {margin}",
+            self.min_clearance
+        );
+    }
+}
+
+#[test]
+fn sparse_fields_wheeled() {
+    let fig = run_set(SPARSE, 120, false);
+    fig.assert_promise(AvoiderParams::default().safety_margin);
+    // Measured performance, asserted where it stands (the report gives the numbers).
     assert!(
-        min_clearance >= params.safety_margin,
-        "clearance {min_clearance} below the margin"
+        fig.share() >= 0.95,
+        "only {:.1} % arrived",
+        100.0 * fig.share()
     );
-    // The measured performance, asserted where it stands (see the report for the numbers).
-    assert!(share >= 0.90, "only {:.1} % arrived", 100.0 * share);
-    assert!(median < 1.15, "median path ratio {median}");
+    assert!(
+        fig.median_ratio() < 1.10,
+        "median path ratio {}",
+        fig.median_ratio()
+    );
+    assert_eq!(fig.flips, 0);
+}
+
+#[test]
+fn dense_fields_wheeled() {
+    let fig = run_set(DENSE, 120, false);
+    fig.assert_promise(AvoiderParams::default().safety_margin);
+    assert!(
+        fig.share() >= 0.85,
+        "only {:.1} % arrived",
+        100.0 * fig.share()
+    );
+}
+
+#[test]
+fn sparse_fields_legged() {
+    let fig = run_set(SPARSE, 40, true);
+    fig.assert_promise(AvoiderParams::default().safety_margin);
+    assert!(
+        fig.share() >= 0.95,
+        "only {:.1} % arrived",
+        100.0 * fig.share()
+    );
 }
 
 #[test]
@@ -203,7 +318,12 @@ fn debug_one_field() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
-    let f = field(seed);
+    let spec = if std::env::var_os("DENSE").is_some() {
+        DENSE
+    } else {
+        SPARSE
+    };
+    let f = field(spec, seed);
     for o in &f.obstacles {
         println!("OBS {:?}", o.shape());
     }

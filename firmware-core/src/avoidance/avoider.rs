@@ -39,7 +39,16 @@
 //!    the paper's character factor), floored at `min_speed`, capped at the free speed
 //!    min(cruise, √(2·a·distance to goal)); the world speed is capped at the cruise speed keeping
 //!    the relative direction where the obstacle is slower than the cruise speed.
-//! 7. **Stuck.** The avoider tracks the best distance to the goal; no improvement by
+//! 7. **Braking barrier.** Last, the desired velocity is scaled down (direction kept) so that the
+//!    robot closes on no obstacle's safety circle faster than it could stop before it at
+//!    `arrive_decel`: closing speed ≤ √(2·a·(d − safety − buffer)) and ≤ (d − safety − buffer)
+//!    per control period, for the velocity itself (what a legged
+//!    body does) and for its part along the current heading (what a wheeled body does while it
+//!    turns). The limit cycles keep the robot on its cycles; the barrier keeps the margin where
+//!    the body lags the field (a sharp turn at a concave corner between obstacles), and where
+//!    several fields disagree it makes the robot slow down rather than press on. It is a safety
+//!    filter on top of the paper's method, not part of it.
+//! 8. **Stuck.** The avoider tracks the best distance to the goal; no improvement by
 //!    `progress_min` within `stuck_window` latches [`StuckReason::NoProgress`] until the goal moves
 //!    (by more than `goal_change`) or [`Avoider::reset`]. So a robot either arrives or says it is
 //!    stuck: there is no silent local minimum.
@@ -98,6 +107,10 @@ pub struct AvoiderParams {
     pub progress_min: f32,
     /// Metres: a goal moving this far restarts the progress watch.
     pub goal_change: f32,
+    /// Metres: the braking barrier stops the robot this far outside the safety circles, room for
+    /// the body's lag (a wheeled body that turns while braking closes in a little more than the
+    /// command says; a few millimetres in the tests).
+    pub brake_buffer: f32,
     /// How long the sense chosen for an obstacle is remembered after it was last engaged.
     pub sense_memory: Duration,
 }
@@ -119,9 +132,10 @@ impl Default for AvoiderParams {
             tie_band: 0.1,
             passage_slack: 0.1,
             blend_band: 0.15,
-            stuck_window: Duration::from_secs(15),
+            stuck_window: Duration::from_secs(30),
             progress_min: 0.1,
             goal_change: 0.5,
+            brake_buffer: 0.02,
             sense_memory: Duration::from_secs(5),
         }
     }
@@ -179,6 +193,7 @@ impl AvoiderParams {
         }
         positive(self.progress_min, 1.0e3, "progress_min")?;
         non_negative(self.goal_change, 1.0e3, "goal_change")?;
+        non_negative(self.brake_buffer, 10.0, "brake_buffer")?;
         if self.sense_memory.micros() < 0 {
             return Err(ParamsError {
                 field: "sense_memory",
@@ -244,6 +259,11 @@ struct Record {
     governing: bool,
     last_engaged: Instant,
 }
+
+/// The speed, m/s, at which the braking barrier still hands on a direction it allows but the
+/// heading does not: a wheeled body turns in place toward it (1 mm/s: 2 mm in the time a turn
+/// takes).
+const CREEP_SPEED: f32 = 1.0e-3;
 
 /// Per-step working data of one obstacle.
 #[derive(Debug, Clone, Copy)]
@@ -312,6 +332,8 @@ pub struct Avoider {
     best_distance: f32,
     best_at: Instant,
     stuck: bool,
+    /// When `steer` was last called: the control period, for the braking barrier.
+    last_call: Option<Instant>,
 }
 
 impl Avoider {
@@ -329,6 +351,7 @@ impl Avoider {
             best_distance: f32::INFINITY,
             best_at: Instant::ZERO,
             stuck: false,
+            last_call: None,
         })
     }
 
@@ -343,6 +366,7 @@ impl Avoider {
         self.goal_ref = None;
         self.best_distance = f32::INFINITY;
         self.stuck = false;
+        self.last_call = None;
     }
 
     /// The sense of rotation currently remembered for an obstacle with a stable identity.
@@ -382,10 +406,15 @@ impl Avoider {
             return Steer::Invalid;
         }
         let prm = self.params;
+        // The control period (bounded: a long pause says nothing about the next one).
+        let period = self
+            .last_call
+            .map_or(0.0, |t| (now - t).secs_f32().clamp(0.0, 0.2));
+        self.last_call = Some(now);
         let to_goal = goal - p;
         let dist = norm(to_goal);
 
-        // Progress watch (rule 7).
+        // Progress watch (rule 8).
         if self
             .goal_ref
             .is_none_or(|g| norm(g - goal) > prm.goal_change)
@@ -550,10 +579,127 @@ impl Avoider {
         }
 
         self.remember(work, obs, now, gov);
+        let desired = self.brake(
+            desired, work, obs, p, pose.theta, period, goal_dir, free_speed,
+        );
         if !vec_within(desired.velocity(), MAX_SPEED_M_S) {
             return Steer::Invalid; // unreachable with validated inputs; never hand on a NaN
         }
         desired
+    }
+
+    /// Rule 7, the braking barrier: scales the desired velocity down so that the robot closes on
+    /// no obstacle's safety circle faster than it could stop before it, at `arrive_decel`:
+    /// closing speed ≤ √(2·a·(d − safety)). Checked both for the velocity itself (a legged body
+    /// steps along it) and for its part along the current heading (a wheeled body drives along its
+    /// heading while it turns onto the velocity). Nor more than the gap in one control period.
+    /// The gap is counted from `brake_buffer` outside the safety circle. Scaling keeps the
+    /// direction, so the body still turns onto the field while it slows.
+    #[allow(clippy::too_many_arguments)]
+    fn brake(
+        &self,
+        steer: Steer,
+        work: &[Work],
+        obs: &[Obstacle],
+        p: Vec2,
+        theta: f32,
+        period: f32,
+        goal_dir: Vec2,
+        free_speed: f32,
+    ) -> Steer {
+        let v = steer.velocity();
+        if norm(v) <= 0.0 {
+            return steer;
+        }
+        let h = Vec2::new(libm::cosf(theta), libm::sinf(theta));
+        let (mut velocity, (mut lambda_v, mut lambda_h)) =
+            (v, self.barrier(v, h, work, obs, p, period));
+        // Where the blend of several fields must brake (a concave corner between cycles), an
+        // engaged obstacle's own field may lead on: take whichever goes fastest within the
+        // barrier. The blend wins ties.
+        if lambda_v < 1.0 && matches!(steer, Steer::Avoiding { .. }) {
+            let speed_cap = free_speed.max(self.params.min_speed);
+            let mut best = lambda_v * norm(v);
+            for (w, o) in work.iter().zip(obs) {
+                if !w.engaged {
+                    continue;
+                }
+                let candidate = cycle_velocity(
+                    p - w.q,
+                    w.r,
+                    o,
+                    w.rotation.unwrap_or(Rotation::CounterClockwise),
+                    goal_dir,
+                    speed_cap,
+                    self.params.min_speed,
+                    self.params.cruise_speed,
+                );
+                let (lv, lh) = self.barrier(candidate, h, work, obs, p, period);
+                if lv * norm(candidate) > best * 1.01 {
+                    best = lv * norm(candidate);
+                    (velocity, lambda_v, lambda_h) = (candidate, lv, lh);
+                }
+            }
+        }
+        let speed = norm(velocity);
+        let mut lambda = lambda_v.min(lambda_h).clamp(0.0, 1.0);
+        if lambda_v > 0.0 && lambda * speed < CREEP_SPEED && speed > 0.0 {
+            // The direction is safe but the heading is not: keep the direction, at a creep, so a
+            // wheeled body turns onto it in place instead of freezing.
+            lambda = (CREEP_SPEED / speed).min(1.0);
+        }
+        let velocity = velocity * lambda;
+        match steer {
+            Steer::Free { .. } => Steer::Free { velocity },
+            Steer::Avoiding {
+                governing,
+                rotation,
+                ..
+            } => Steer::Avoiding {
+                velocity,
+                governing,
+                rotation,
+            },
+            other => other,
+        }
+    }
+
+    /// The braking barrier's factors for velocity `v`: (λ for `v` itself, λ for its part along
+    /// the heading `h`), each the largest in [0, 1] that keeps every closing speed within
+    /// min(√(2·a·gap), gap / period), gap counted from `brake_buffer` outside the safety circle.
+    fn barrier(
+        &self,
+        v: Vec2,
+        h: Vec2,
+        work: &[Work],
+        obs: &[Obstacle],
+        p: Vec2,
+        period: f32,
+    ) -> (f32, f32) {
+        let along = h * h.dot(&v);
+        let (mut lambda_v, mut lambda_h) = (1.0f32, 1.0f32);
+        for (w, o) in work.iter().zip(obs) {
+            if !w.in_range || w.d <= 1e-6 {
+                continue;
+            }
+            let n = (p - w.q) / w.d; // outward
+            let gap = (w.d - w.safety - self.params.brake_buffer).max(0.0);
+            let mut allowed = libm::sqrtf(2.0 * self.params.arrive_decel * gap);
+            if period > 0.0 {
+                // The square root alone would let the last step cross by up to a·period².
+                allowed = allowed.min(gap / period);
+            }
+            let carried = o.velocity().dot(&n); // the obstacle's own motion away (+) or toward
+            for (motion, lambda) in [(v, &mut lambda_v), (along, &mut lambda_h)] {
+                let closing = motion.dot(&n); // negative when closing in
+                if closing < 0.0 {
+                    // λ·closing − carried ≥ −allowed
+                    let bound = (allowed - carried) / -closing;
+                    *lambda = lambda.min(bound.max(0.0));
+                }
+            }
+        }
+        (lambda_v.clamp(0.0, 1.0), lambda_h.clamp(0.0, 1.0))
     }
 
     /// Marks every remembered obstacle as no longer engaged.
