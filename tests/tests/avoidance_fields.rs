@@ -310,6 +310,78 @@ fn sparse_fields_legged() {
     );
 }
 
+/// Teammates as moving obstacles: in 40 sparse fields, three wheeled robots cross at once (left to
+/// right, right to left, bottom to top), each avoiding the others from their broadcast position
+/// and velocity. No robot may touch another or come closer than its margin to a post, and none may
+/// fail silently.
+#[test]
+fn teammates_crossing_random_fields() {
+    let margin = AvoiderParams::default().safety_margin;
+    let (mut arrived, mut stuck, mut silent, mut runs) = (0, 0, 0, 0);
+    let mut min_gap = f32::INFINITY;
+    let mut min_clearance = f32::INFINITY;
+    let only: Option<u64> = std::env::var("SEED").ok().and_then(|s| s.parse().ok());
+    for seed in 0..40 {
+        if only.is_some_and(|o| o != seed) {
+            continue;
+        }
+        let f = field(SPARSE, 1000 + seed);
+        let keep = |p: Vec2| {
+            f.obstacles
+                .iter()
+                .all(|o| o.surface_distance(p) > 0.25 + margin + 0.1)
+        };
+        let starts = [
+            (f.start, f.goal),
+            (f.goal + Vec2::new(0.0, 1.2), f.start + Vec2::new(0.0, 1.2)),
+            (Vec2::new(5.0, -3.5), Vec2::new(5.0, 3.5)),
+        ];
+        let mut w = World::new(f.obstacles.clone());
+        for (s, g) in starts {
+            if !(keep(s) && keep(g)) {
+                continue;
+            }
+            let d = g - s;
+            w.robots
+                .push(Robot::wheeled(Pose::new(s.x, s.y, d.y.atan2(d.x)), g));
+        }
+        w.run(Duration::from_secs(150));
+        for r in &w.robots {
+            runs += 1;
+            min_gap = min_gap.min(r.min_robot_gap);
+            min_clearance = min_clearance.min(r.min_clearance);
+            match r.outcome {
+                Some(Outcome::Arrived) => arrived += 1,
+                Some(Outcome::Stuck(why)) => {
+                    stuck += 1;
+                    if std::env::var_os("VERBOSE").is_some() {
+                        println!(
+                            "seed {seed}: stuck {why:?} at {:?} goal {:?}",
+                            r.pose, r.goal
+                        );
+                    }
+                }
+                _ => silent += 1,
+            }
+        }
+    }
+    println!(
+        "teammates in sparse fields: {runs} robot runs, arrived {arrived}, stuck {stuck}, \
+         silent {silent}; least gap between robots {min_gap:.3} m, least clearance to posts \
+         {min_clearance:.3} m"
+    );
+    if only.is_some() {
+        return;
+    }
+    assert_eq!(silent, 0);
+    assert!(min_gap > 0.0, "robots touched: gap {min_gap}");
+    assert!(min_clearance >= margin, "clearance {min_clearance}");
+    assert!(
+        arrived as f32 >= 0.9 * runs as f32,
+        "{arrived} of {runs} arrived"
+    );
+}
+
 #[test]
 #[ignore]
 fn debug_one_field() {

@@ -26,7 +26,10 @@
 //!    its left), so two robots meeting head-on both swerve to their right and part. The chosen sense
 //!    is remembered per obstacle (by map index, teammate id, or for scan obstacles by position) and
 //!    kept while it is engaged and for `sense_memory` after: the robot never chatters between the
-//!    two senses.
+//!    two senses. The exception is the road rule: a cluster with a teammate in it is always
+//!    rounded counter-clockwise. Teammates avoid each other at once; in opposite senses their
+//!    fields would carry both the same way side by side without end, in the same sense they
+//!    revolve about each other and part.
 //! 5. **Combining.** Among the engaged obstacles the one whose cycle the robot is deepest in, the
 //!    least s = d − r, governs. Others within `blend_band` of it are blended in linearly, so the
 //!    command does not jump where two cycles meet. Each engaged obstacle contributes its own
@@ -96,6 +99,11 @@ pub struct AvoiderParams {
     pub leave_angle: f32,
     /// Radians: when both ways round a new cluster differ by less, keep right.
     pub tie_band: f32,
+    /// The share of a teammate's velocity added to the field of its cycle, in [0, 1]. A teammate
+    /// avoids us as we avoid it; if both fed the other's whole velocity forward, two robots
+    /// avoiding each other could carry each other off. Half each, as in reciprocal velocity
+    /// obstacles.
+    pub teammate_share: f32,
     /// Metres: two obstacles are one cluster (the robot does not try to pass between them) unless
     /// the gap between their safety circles is at least this wide.
     pub passage_slack: f32,
@@ -131,6 +139,7 @@ impl Default for AvoiderParams {
             leave_angle: 0.1,
             tie_band: 0.1,
             passage_slack: 0.1,
+            teammate_share: 0.5,
             blend_band: 0.15,
             stuck_window: Duration::from_secs(30),
             progress_min: 0.1,
@@ -185,6 +194,7 @@ impl AvoiderParams {
         non_negative(self.leave_angle, 1.0, "leave_angle")?;
         non_negative(self.tie_band, 1.0, "tie_band")?;
         non_negative(self.passage_slack, 100.0, "passage_slack")?;
+        non_negative(self.teammate_share, 1.0, "teammate_share")?;
         non_negative(self.blend_band, 100.0, "blend_band")?;
         if self.stuck_window.micros() <= 0 {
             return Err(ParamsError {
@@ -461,7 +471,11 @@ impl Avoider {
             let mut r =
                 time_variable_radius(safety, rel_speed, prm.reaction_time, prm.relative_speed_cap);
             let goal_gap = norm(goal - o.core_point(goal));
-            if goal_gap < safety {
+            // Only a static obstacle blocks a goal: a teammate or a mover on it will move on (and
+            // one that parks there is caught by the progress watch).
+            let moves =
+                o.velocity() != Vec2::zeros() || matches!(o.source(), ObstacleSource::Teammate(_));
+            if goal_gap < safety && !moves {
                 blocked = true;
             } else if goal_gap < r {
                 r = r.min(safety.max(goal_gap - 0.5 * prm.goal_tolerance));
@@ -633,6 +647,7 @@ impl Avoider {
                     speed_cap,
                     self.params.min_speed,
                     self.params.cruise_speed,
+                    self.feed_forward(o),
                 );
                 let (lv, lh) = self.barrier(candidate, h, work, obs, p, period);
                 if lv * norm(candidate) > best * 1.01 {
@@ -700,6 +715,15 @@ impl Avoider {
             }
         }
         (lambda_v.clamp(0.0, 1.0), lambda_h.clamp(0.0, 1.0))
+    }
+
+    /// The share of an obstacle's velocity fed forward (rule 5): all of it for an obstacle that
+    /// does not avoid us, `teammate_share` of it for a teammate, which avoids us too.
+    fn feed_forward(&self, o: &Obstacle) -> f32 {
+        match o.source() {
+            ObstacleSource::Teammate(_) => self.params.teammate_share,
+            _ => 1.0,
+        }
     }
 
     /// Marks every remembered obstacle as no longer engaged.
@@ -778,7 +802,15 @@ impl Avoider {
                 }
                 given = best.map(|(_, _, r)| r);
             }
+            // The road rule: a cluster with a teammate in it is rounded counter-clockwise, by
+            // every robot. Two robots avoiding each other in opposite senses would have fields
+            // that carry both the same way, side by side, forever; in the same sense they
+            // revolve about each other and part.
+            let with_teammate = work.iter().zip(obs).any(|(w, o)| {
+                w.cluster == cluster && matches!(o.source(), ObstacleSource::Teammate(_))
+            });
             let rotation = match given {
+                _ if with_teammate => Rotation::CounterClockwise,
                 Some(r) => r,
                 None => self.choose_rotation(work, obs, p, motion, cluster),
             };
@@ -891,6 +923,7 @@ impl Avoider {
                 speed_cap,
                 prm.min_speed,
                 prm.cruise_speed,
+                self.feed_forward(o),
             );
             if i == g {
                 governing_velocity = v;
@@ -1059,6 +1092,7 @@ fn cycle_velocity(
     speed_cap: f32,
     min_speed: f32,
     cruise: f32,
+    feed: f32,
 ) -> Vec2 {
     // Eq. 5 / eq. 8 in the obstacle's frame (θ0 = 0: a circular cycle's field does not depend
     // on it, see `LimitCycle`).
@@ -1085,7 +1119,7 @@ fn cycle_velocity(
     } else {
         speed_cap
     };
-    let vo = o.velocity();
+    let vo = o.velocity() * feed;
     let world = vo + dir * speed;
     let world_speed = norm(world);
     if world_speed <= cruise {

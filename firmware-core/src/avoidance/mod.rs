@@ -34,3 +34,6 @@ pub use obstacle::{
     DEFAULT_GAMMA, DEFAULT_RHO, MAX_EXTRAPOLATION_S, Obstacle, ObstacleError, ObstacleSource,
     Obstacles, Shape,
 };
+
+#[cfg(test)]
+mod tests;

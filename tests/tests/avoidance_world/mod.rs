@@ -132,7 +132,7 @@ pub struct World {
     pub now: Instant,
     /// Laser: beams over ±90°, 1° apart, 4 m range.
     pub laser_range: f32,
-    /// Print every step of robot 0 (`P t x y θ steer`) and the obstacles (`OBS shape`), for
+    /// Print every step of every robot (`P t x y θ steer`) and the obstacles (`OBS shape`), for
     /// plotting while debugging; on when the environment variable `AVOIDANCE_TRACE` is set.
     pub trace: bool,
 }
@@ -219,14 +219,14 @@ impl World {
                 let steer = r
                     .avoider
                     .steer(now, r.pose, r.velocity(), r.goal, &obstacles);
-                if self.trace && i == 0 {
-                    if r.steps == 0 {
+                if self.trace {
+                    if r.steps == 0 && i == 0 {
                         for o in &self.obstacles {
                             println!("OBS {:?}", o.shape());
                         }
                     }
                     println!(
-                        "P {:.2} {:.3} {:.3} {:.3} {:?} n={}",
+                        "P {:.2} {:.3} {:.3} {:.3} {:?} n={} robot={i}",
                         now.secs_f32(),
                         r.pose.x,
                         r.pose.y,
