@@ -57,8 +57,8 @@
 //!    stuck: there is no silent local minimum.
 
 use super::geom::{
-    MAX_COORD_M, MAX_SPEED_M_S, angle_between, norm, point_segment_distance,
-    segment_segment_distance, vec_within,
+    MAX_COORD_M, MAX_SPEED_M_S, angle_between, norm, norm2, point_segment_distance2,
+    segment_segment_distance2, sin_cos, vec_within,
 };
 use super::limit_cycle::{Rotation, time_variable_radius};
 use super::obstacle::{Obstacle, ObstacleSource, Obstacles, Shape};
@@ -344,6 +344,8 @@ pub struct Avoider {
     stuck: bool,
     /// When `steer` was last called: the control period, for the braking barrier.
     last_call: Option<Instant>,
+    /// sin(`leave_angle`), computed once.
+    sin_leave: f32,
 }
 
 impl Avoider {
@@ -362,6 +364,7 @@ impl Avoider {
             best_at: Instant::ZERO,
             stuck: false,
             last_call: None,
+            sin_leave: sin_cos(params.leave_angle).0,
         })
     }
 
@@ -461,24 +464,32 @@ impl Avoider {
         let obs = obstacles.as_slice();
         let mut work = [EMPTY_WORK; MAX_OBSTACLES];
         let mut blocked = false;
+        let robot_speed = norm(velocity);
         for (w, o) in work.iter_mut().zip(obs) {
             let q = o.core_point(p);
             let d = norm(p - q);
             let safety = o.size() + prm.robot_radius + prm.safety_margin;
+            let still = o.velocity() == Vec2::zeros();
             // The larger of the actual and the intended relative speed: slowing down to turn
             // must not shrink the cycle under the robot (that would chatter).
-            let rel_speed = norm(velocity - o.velocity()).max(norm(free_velocity - o.velocity()));
+            let rel_speed = if still {
+                robot_speed.max(free_speed)
+            } else {
+                norm(velocity - o.velocity()).max(norm(free_velocity - o.velocity()))
+            };
             let mut r =
                 time_variable_radius(safety, rel_speed, prm.reaction_time, prm.relative_speed_cap);
-            let goal_gap = norm(goal - o.core_point(goal));
-            // Only a static obstacle blocks a goal: a teammate or a mover on it will move on (and
-            // one that parks there is caught by the progress watch).
-            let moves =
-                o.velocity() != Vec2::zeros() || matches!(o.source(), ObstacleSource::Teammate(_));
-            if goal_gap < safety && !moves {
-                blocked = true;
-            } else if goal_gap < r {
-                r = r.min(safety.max(goal_gap - 0.5 * prm.goal_tolerance));
+            let goal_gap2 = norm2(goal - o.core_point(goal));
+            if goal_gap2 < r * r {
+                let goal_gap = libm::sqrtf(goal_gap2);
+                // Only a static obstacle blocks a goal: a teammate or a mover on it will move on
+                // (and one that parks there is caught by the progress watch).
+                let moves = !still || matches!(o.source(), ObstacleSource::Teammate(_));
+                if goal_gap < safety && !moves {
+                    blocked = true;
+                } else {
+                    r = r.min(safety.max(goal_gap - 0.5 * prm.goal_tolerance));
+                }
             }
             *w = Work {
                 q,
@@ -537,7 +548,8 @@ impl Avoider {
                 };
                 let passing = matches!((sense(wi), sense(wj)), (Some(a), Some(b)) if a != b);
                 let slack = if passing { 0.0 } else { prm.passage_slack };
-                if core_distance(oi, oj) < wi.safety + wj.safety + slack {
+                let reach = wi.safety + wj.safety + slack;
+                if core_distance2(oi, oj) < reach * reach {
                     union(&mut parent, i, j);
                 }
             }
@@ -552,14 +564,19 @@ impl Avoider {
                 continue;
             }
             let rel = free_velocity - o.velocity();
+            let rel_speed = if o.velocity() == Vec2::zeros() {
+                free_speed
+            } else {
+                norm(rel)
+            };
             let horizon = if free_speed > 0.0 {
                 dist / free_speed
             } else {
                 0.0
             };
-            let path = PathTest::new(p, rel, horizon, w, o);
+            let path = PathTest::new(p, rel, rel_speed, horizon, w, o);
             w.engaged = if w.was_engaged {
-                !path.clears(w.r, prm.leave_margin, prm.leave_angle)
+                !path.clears(w.r, prm.leave_margin, self.sin_leave)
             } else {
                 path.enters(w.r, w.d)
             };
@@ -579,7 +596,7 @@ impl Avoider {
                 if speed <= 1e-6 {
                     continue;
                 }
-                let path = PathTest::new(p, rel, prm.lookahead / speed, w, o);
+                let path = PathTest::new(p, rel, speed, prm.lookahead / speed, w, o);
                 if path.enters(w.r, w.d) {
                     w.engaged = true;
                     added = true;
@@ -625,7 +642,8 @@ impl Avoider {
         if norm(v) <= 0.0 {
             return steer;
         }
-        let h = Vec2::new(libm::cosf(theta), libm::sinf(theta));
+        let (sin, cos) = sin_cos(theta);
+        let h = Vec2::new(cos, sin);
         let (mut velocity, (mut lambda_v, mut lambda_h)) =
             (v, self.barrier(v, h, work, obs, p, period));
         // Where the blend of several fields must brake (a concave corner between cycles), an
@@ -698,15 +716,26 @@ impl Avoider {
                 continue;
             }
             let n = (p - w.q) / w.d; // outward
+            let carried = o.velocity().dot(&n); // the obstacle's own motion: + toward the robot
+            let (cv, ca) = (v.dot(&n), along.dot(&n)); // negative when closing in
+            if cv >= 0.0 && ca >= 0.0 {
+                continue;
+            }
             let gap = (w.d - w.safety - self.params.brake_buffer).max(0.0);
-            let mut allowed = libm::sqrtf(2.0 * self.params.arrive_decel * gap);
+            let braking2 = 2.0 * self.params.arrive_decel * gap;
+            // Far enough that even the full closing speed could be stopped: no square root.
+            if carried <= 0.0
+                && cv.min(ca) * cv.min(ca) <= braking2
+                && (period <= 0.0 || -cv.min(ca) * period <= gap)
+            {
+                continue;
+            }
+            let mut allowed = libm::sqrtf(braking2);
             if period > 0.0 {
                 // The square root alone would let the last step cross by up to a·period².
                 allowed = allowed.min(gap / period);
             }
-            let carried = o.velocity().dot(&n); // the obstacle's own motion away (+) or toward
-            for (motion, lambda) in [(v, &mut lambda_v), (along, &mut lambda_h)] {
-                let closing = motion.dot(&n); // negative when closing in
+            for (closing, lambda) in [(cv, &mut lambda_v), (ca, &mut lambda_h)] {
                 if closing < 0.0 {
                     // λ·closing − carried ≥ −allowed
                     let bound = (allowed - carried) / -closing;
@@ -1010,16 +1039,16 @@ fn half_angle(r: f32, d: f32) -> f32 {
     }
 }
 
-/// The distance between two obstacles' cores (centres or wall lines).
-fn core_distance(a: &Obstacle, b: &Obstacle) -> f32 {
+/// The squared distance between two obstacles' cores (centres or wall lines).
+fn core_distance2(a: &Obstacle, b: &Obstacle) -> f32 {
     match (a.shape(), b.shape()) {
-        (Shape::Circle { centre: c1, .. }, Shape::Circle { centre: c2, .. }) => norm(c1 - c2),
+        (Shape::Circle { centre: c1, .. }, Shape::Circle { centre: c2, .. }) => norm2(c1 - c2),
         (Shape::Circle { centre, .. }, Shape::Segment { a, b, .. })
         | (Shape::Segment { a, b, .. }, Shape::Circle { centre, .. }) => {
-            point_segment_distance(centre, a, b)
+            point_segment_distance2(centre, a, b)
         }
         (Shape::Segment { a: a1, b: b1, .. }, Shape::Segment { a: a2, b: b2, .. }) => {
-            segment_segment_distance(a1, b1, a2, b2)
+            segment_segment_distance2(a1, b1, a2, b2)
         }
     }
 }
@@ -1047,36 +1076,40 @@ fn union(parent: &mut [usize; MAX_OBSTACLES], i: usize, j: usize) {
 
 /// The straight relative path p + rel·t, t ∈ [0, horizon], against one obstacle's core.
 struct PathTest {
-    /// Least distance from the path to the core.
-    miss: f32,
-    /// Cosine of the angle between the direction of motion and the direction to the core point.
-    approach_cos: f32,
+    /// Squared least distance from the path to the core.
+    miss2: f32,
+    /// rel · (q − p): positive when the path starts toward the core point.
+    toward: f32,
+    /// |rel| · d, to turn `toward` into a cosine without a division.
+    scale: f32,
 }
 
 impl PathTest {
-    fn new(p: Vec2, rel: Vec2, horizon: f32, w: &Work, o: &Obstacle) -> Self {
+    /// `speed` is |rel|, which the caller often knows already.
+    fn new(p: Vec2, rel: Vec2, speed: f32, horizon: f32, w: &Work, o: &Obstacle) -> Self {
         let end = p + rel * horizon.max(0.0);
-        let miss = match o.shape() {
-            Shape::Circle { centre, .. } => point_segment_distance(centre, p, end),
-            Shape::Segment { a, b, .. } => segment_segment_distance(p, end, a, b),
+        let miss2 = match o.shape() {
+            Shape::Circle { centre, .. } => point_segment_distance2(centre, p, end),
+            Shape::Segment { a, b, .. } => segment_segment_distance2(p, end, a, b),
         };
-        let speed = norm(rel);
-        let approach_cos = if speed > 1e-6 && w.d > 1e-6 {
-            rel.dot(&(w.q - p)) / (speed * w.d)
-        } else {
-            0.0
-        };
-        Self { miss, approach_cos }
+        Self {
+            miss2,
+            toward: rel.dot(&(w.q - p)),
+            scale: speed * w.d,
+        }
     }
 
     /// Whether the path enters the cycle and actually approaches the obstacle.
     fn enters(&self, r: f32, d: f32) -> bool {
-        self.miss < r && self.miss < d - 1e-4 && self.approach_cos > 0.0
+        let closer = (d - 1e-4).max(0.0);
+        self.miss2 < r * r && self.miss2 < closer * closer && self.toward > 0.0
     }
 
-    /// Whether the path clears the cycle with margin (rule 3).
-    fn clears(&self, r: f32, margin: f32, angle: f32) -> bool {
-        self.miss >= r * (1.0 + margin) || self.approach_cos <= -libm::sinf(angle)
+    /// Whether the path clears the cycle with margin (rule 3): it passes at r·(1 + margin) or
+    /// more, or leads away from the core by more than 90° + δ (`sin_delta` = sin δ).
+    fn clears(&self, r: f32, margin: f32, sin_delta: f32) -> bool {
+        let reach = r * (1.0 + margin);
+        self.miss2 >= reach * reach || self.toward <= -sin_delta * self.scale
     }
 }
 

@@ -47,9 +47,9 @@ pub fn closest_on_segment(p: Vec2, a: Vec2, b: Vec2) -> Vec2 {
     a + ab * t
 }
 
-/// Distance from p to segment [a, b].
-pub fn point_segment_distance(p: Vec2, a: Vec2, b: Vec2) -> f32 {
-    norm(p - closest_on_segment(p, a, b))
+/// Squared distance from p to segment [a, b] (no square root).
+pub fn point_segment_distance2(p: Vec2, a: Vec2, b: Vec2) -> f32 {
+    norm2(p - closest_on_segment(p, a, b))
 }
 
 /// Whether the segments [p0, p1] and [q0, q1] properly cross (touching counts).
@@ -62,18 +62,51 @@ fn segments_intersect(p0: Vec2, p1: Vec2, q0: Vec2, q1: Vec2) -> bool {
         && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
 }
 
-/// Distance between the segments [p0, p1] and [q0, q1]: zero if they cross, else the least of the
-/// four endpoint-to-segment distances (the minimum of a distance between two segments that do not
+/// Squared distance between the segments [p0, p1] and [q0, q1]: zero if they cross, else the least
+/// of the four endpoint-to-segment distances (the minimum of a distance between two segments that do not
 /// cross is always attained at an endpoint of one of them).
-pub fn segment_segment_distance(p0: Vec2, p1: Vec2, q0: Vec2, q1: Vec2) -> f32 {
+pub fn segment_segment_distance2(p0: Vec2, p1: Vec2, q0: Vec2, q1: Vec2) -> f32 {
     if segments_intersect(p0, p1, q0, q1) {
         return 0.0;
     }
-    let a = point_segment_distance(p0, q0, q1);
-    let b = point_segment_distance(p1, q0, q1);
-    let c = point_segment_distance(q0, p0, p1);
-    let d = point_segment_distance(q1, p0, p1);
+    let a = point_segment_distance2(p0, q0, q1);
+    let b = point_segment_distance2(p1, q0, q1);
+    let c = point_segment_distance2(q0, p0, p1);
+    let d = point_segment_distance2(q1, p0, p1);
     a.min(b).min(c).min(d)
+}
+
+/// (sin x, cos x) in f32 arithmetic: three-part Cody-Waite reduction to [−π/4, π/4] and the minimax
+/// polynomials of Cephes' `sinf`/`cosf` (error below 2 ulp near the origin, about 1e-7 absolute
+/// for |x| ≤ 10⁴). libm's `sinf`/`cosf` compute in f64, which a Cortex-M4F emulates: measured
+/// there at about 1200 instructions each, against some 40 for this. Non-finite input gives
+/// (0, 1); |x| above 10⁵ is first wrapped into [−π, π).
+pub fn sin_cos(x: f32) -> (f32, f32) {
+    if !x.is_finite() {
+        return (0.0, 1.0);
+    }
+    let x = if x.abs() > 1.0e5 {
+        crate::geometry::wrap_angle(x)
+    } else {
+        x
+    };
+    const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
+    // π/2 in three parts, the first two short enough that j times them is exact (Cephes).
+    const DP1: f32 = 1.570_312_5;
+    const DP2: f32 = 4.837_513e-4;
+    const DP3: f32 = 7.549_79e-8;
+    let j = libm::roundf(x * TWO_OVER_PI);
+    let r = ((x - j * DP1) - j * DP2) - j * DP3;
+    let z = r * r;
+    let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
+    let c = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
+    // The quadrant, from j mod 4 (j is an integer-valued f32 below 2^17 in magnitude).
+    match (j as i32).rem_euclid(4) {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
 }
 
 /// The signed angle from `reference` to `v`, radians in [-π, π] (one `atan2f`).
@@ -91,20 +124,35 @@ mod tests {
     fn segment_distances() {
         let a = Vec2::new(0.0, 0.0);
         let b = Vec2::new(2.0, 0.0);
-        assert_relative_eq!(point_segment_distance(Vec2::new(1.0, 1.0), a, b), 1.0);
-        assert_relative_eq!(point_segment_distance(Vec2::new(3.0, 0.0), a, b), 1.0);
-        assert_relative_eq!(
-            point_segment_distance(Vec2::new(-1.0, -1.0), a, b),
-            2f32.sqrt()
-        );
+        assert_relative_eq!(point_segment_distance2(Vec2::new(1.0, 1.0), a, b), 1.0);
+        assert_relative_eq!(point_segment_distance2(Vec2::new(3.0, 0.0), a, b), 1.0);
+        assert_relative_eq!(point_segment_distance2(Vec2::new(-1.0, -1.0), a, b), 2.0);
         // Crossing segments.
-        let d = segment_segment_distance(a, b, Vec2::new(1.0, -1.0), Vec2::new(1.0, 1.0));
+        let d = segment_segment_distance2(a, b, Vec2::new(1.0, -1.0), Vec2::new(1.0, 1.0));
         assert_eq!(d, 0.0);
         // Parallel at distance 0.5.
-        let d = segment_segment_distance(a, b, Vec2::new(0.5, 0.5), Vec2::new(1.5, 0.5));
-        assert_relative_eq!(d, 0.5);
+        let d = segment_segment_distance2(a, b, Vec2::new(0.5, 0.5), Vec2::new(1.5, 0.5));
+        assert_relative_eq!(d, 0.25);
         // Degenerate segment.
-        assert_relative_eq!(point_segment_distance(Vec2::new(0.0, 3.0), a, a), 3.0);
+        assert_relative_eq!(point_segment_distance2(Vec2::new(0.0, 3.0), a, a), 9.0);
+    }
+
+    #[test]
+    fn sin_cos_matches_f64() {
+        let mut worst = 0.0f64;
+        let mut x = -1000.0f32;
+        while x < 1000.0 {
+            let (s, c) = sin_cos(x);
+            let xd = x as f64;
+            worst = worst
+                .max((s as f64 - xd.sin()).abs())
+                .max((c as f64 - xd.cos()).abs());
+            x += 0.0137;
+        }
+        assert!(worst < 3e-7, "worst error {worst}");
+        assert_eq!(sin_cos(f32::NAN), (0.0, 1.0));
+        let (s, c) = sin_cos(3.0e30);
+        assert!(s.is_finite() && c.is_finite() && ((s * s + c * c) - 1.0).abs() < 1e-5);
     }
 
     #[test]

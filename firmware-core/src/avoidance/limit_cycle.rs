@@ -45,7 +45,7 @@
 //! eqs. 5 and 8 commutes with rotations, θ0 does not change the world-frame field of a circular
 //! cycle at all (a property test checks this); it is kept for fidelity to the paper.
 
-use super::geom::{MAX_COORD_M, MAX_SIZE_M, norm2};
+use super::geom::{MAX_COORD_M, MAX_SIZE_M, norm2, sin_cos};
 use crate::geometry::{Vec2, wrap_angle};
 use core::fmt;
 
@@ -202,14 +202,14 @@ impl LimitCycle {
 
     /// A world point in the obstacle's frame: x̃ = R(θ0)ᵀ (p − c), the inverse of eq. 9.
     pub fn to_local(&self, p: Vec2) -> Vec2 {
-        let (s, c) = (libm::sinf(self.theta0), libm::cosf(self.theta0));
+        let (s, c) = sin_cos(self.theta0);
         let d = p - self.centre;
         Vec2::new(c * d.x + s * d.y, -s * d.x + c * d.y)
     }
 
     /// A point of the obstacle's frame in the world: eq. 9, p = c + R(θ0) x̃.
     pub fn to_world(&self, local: Vec2) -> Vec2 {
-        let (s, c) = (libm::sinf(self.theta0), libm::cosf(self.theta0));
+        let (s, c) = sin_cos(self.theta0);
         self.centre + Vec2::new(c * local.x - s * local.y, s * local.x + c * local.y)
     }
 
@@ -229,7 +229,7 @@ impl LimitCycle {
             return self.local_velocity(p - self.centre);
         }
         let f = self.local_velocity(self.to_local(p));
-        let (s, c) = (libm::sinf(self.theta0), libm::cosf(self.theta0));
+        let (s, c) = sin_cos(self.theta0);
         Vec2::new(c * f.x - s * f.y, s * f.x + c * f.y)
     }
 

@@ -28,7 +28,7 @@ mod obstacle;
 pub mod perception;
 
 pub use avoider::{Avoider, AvoiderParams, ParamsError, Steer, StuckReason};
-pub use geom::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S};
+pub use geom::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S, sin_cos};
 pub use limit_cycle::{LimitCycle, LimitCycleError, Rotation, time_variable_radius};
 pub use obstacle::{
     DEFAULT_GAMMA, DEFAULT_RHO, MAX_EXTRAPOLATION_S, Obstacle, ObstacleError, ObstacleSource,

@@ -126,15 +126,13 @@ struct Beams<'a> {
 
 impl<'a> Beams<'a> {
     fn new(scan: &'a RangeScan, pose: Pose, min_range: f32) -> Self {
-        let a0 = pose.theta + scan.angle_min;
+        let (s0, c0) = super::geom::sin_cos(pose.theta + scan.angle_min);
+        let (si, ci) = super::geom::sin_cos(scan.angle_increment);
         Self {
             scan,
             origin: pose.position(),
-            dir: Vec2::new(libm::cosf(a0), libm::sinf(a0)),
-            step: (
-                libm::cosf(scan.angle_increment),
-                libm::sinf(scan.angle_increment),
-            ),
+            dir: Vec2::new(c0, s0),
+            step: (ci, si),
             k: 0,
             min_range,
             invalid: 0,
@@ -206,7 +204,8 @@ pub fn extract_obstacles(
         match beam.range {
             Some(r) => {
                 let joins = last.is_some_and(|q| {
-                    super::geom::norm(beam.point - q) <= p.cluster_gap + p.gap_per_metre * r
+                    let gap = p.cluster_gap + p.gap_per_metre * r;
+                    super::geom::norm2(beam.point - q) <= gap * gap
                 });
                 if !joins {
                     emit_cluster(&cluster, p, robot, out, &mut report);
@@ -246,11 +245,11 @@ fn emit_cluster(
         return;
     };
     // Width: the larger of the end-to-end chord and the farthest point from the first.
-    let mut width = super::geom::norm(last - first);
+    let mut width2 = super::geom::norm2(last - first);
     for &q in pts {
-        width = width.max(super::geom::norm(q - first));
+        width2 = width2.max(super::geom::norm2(q - first));
     }
-    if width <= p.max_circle_diameter {
+    if width2 <= p.max_circle_diameter * p.max_circle_diameter {
         emit_circle(pts, p, robot, out, report);
         return;
     }
@@ -261,21 +260,24 @@ fn emit_cluster(
         let (Some(&a), Some(&b)) = (pts.get(i), pts.get(j)) else {
             continue;
         };
+        // Squared deviations: one square root per segment, not per point.
         let mut worst = (i, 0.0f32);
         for (k, &q) in pts.iter().enumerate().take(j + 1).skip(i) {
-            let dev = super::geom::point_segment_distance(q, a, b);
-            if dev > worst.1 {
-                worst = (k, dev);
+            let dev2 = super::geom::point_segment_distance2(q, a, b);
+            if dev2 > worst.1 {
+                worst = (k, dev2);
             }
         }
-        let split = worst.1 > p.line_tolerance && j > i + 1 && worst.0 > i && worst.0 < j;
+        let tol2 = p.line_tolerance * p.line_tolerance;
+        let split = worst.1 > tol2 && j > i + 1 && worst.0 > i && worst.0 < j;
         if split && stack.len() + 2 <= stack.capacity() {
             let _ = stack.push((worst.0, j));
             let _ = stack.push((i, worst.0));
             continue;
         }
         // A segment covering every point of [i, j] (thick enough if the stack ran out).
-        match Obstacle::segment(ObstacleSource::Scan, a, b, worst.1 + p.inflate) {
+        let deviation = libm::sqrtf(worst.1);
+        match Obstacle::segment(ObstacleSource::Scan, a, b, deviation + p.inflate) {
             Ok(o) => add(o, robot, out, report),
             Err(_) => report.dropped += 1,
         }
@@ -295,11 +297,11 @@ fn emit_circle(
     }
     let mean = sum / pts.len() as f32;
     let centre = fit_circle_centre(pts, mean, robot, 0.5 * p.max_circle_diameter).unwrap_or(mean);
-    let mut radius = 0.0f32;
+    let mut radius2 = 0.0f32;
     for &q in pts {
-        radius = radius.max(super::geom::norm(q - centre));
+        radius2 = radius2.max(super::geom::norm2(q - centre));
     }
-    let radius = radius + p.inflate.max(1e-3);
+    let radius = libm::sqrtf(radius2) + p.inflate.max(1e-3);
     match Obstacle::circle(ObstacleSource::Scan, centre, radius) {
         Ok(o) => add(o, robot, out, report),
         Err(_) => report.dropped += 1,
@@ -377,11 +379,13 @@ pub fn detect_narrow_passage(
         return None;
     }
     let robot = pose.position();
-    let h = Vec2::new(libm::cosf(heading), libm::sinf(heading));
+    let (sin, cos) = super::geom::sin_cos(heading);
+    let h = Vec2::new(cos, sin);
     let half = 2.0 * min_width;
     let slice_len = lookahead / SLICES as f32;
-    // (slice, lateral offset) of every return inside the window, sorted by lateral offset.
-    let mut pts: heapless::Vec<(usize, f32), MAX_SCAN_BEAMS> = heapless::Vec::new();
+    // Every return inside the window as one sortable word: lateral offset in millimetres times 16,
+    // plus its slice (at most 12): sorting the words sorts by offset. 4 bytes a return.
+    let mut pts: heapless::Vec<i32, MAX_SCAN_BEAMS> = heapless::Vec::new();
     for beam in Beams::new(scan, pose, ExtractParams::default().min_range) {
         if beam.range.is_none() {
             continue;
@@ -392,57 +396,61 @@ pub fn detect_narrow_passage(
         if along < 0.0 || along >= lookahead + slice_len || across.abs() > half {
             continue;
         }
-        let slice = ((along / slice_len) as usize).min(SLICES);
-        let _ = pts.push((slice, across));
+        let slice = ((along / slice_len) as i32).clamp(0, SLICES as i32);
+        // |across| ≤ 2 km (min_width ≤ 1 km): at most 2·10⁶ mm, times 16 well inside i32.
+        let _ = pts.push((libm::roundf(across * 1000.0) as i32) * 16 + slice);
     }
-    // Insertion sort: at most one scan's beams, allocation-free.
-    for i in 1..pts.len() {
-        let mut j = i;
-        while j > 0 {
-            let (Some(a), Some(b)) = (pts.get(j - 1).copied(), pts.get(j).copied()) else {
-                break;
-            };
-            if a.1 <= b.1 {
-                break;
+    // core's unstable sort: in place, allocation-free.
+    pts.sort_unstable();
+    // One pass over the returns in lateral order: each return bounds the free intervals of its
+    // own slice and its two neighbours.
+    #[derive(Clone, Copy)]
+    struct SliceState {
+        left_edge: f32,
+        any: bool,
+        widest: Option<(f32, f32)>, // (width, lateral centre)
+    }
+    let mut slices = [SliceState {
+        left_edge: -half,
+        any: false,
+        widest: None,
+    }; SLICES];
+    let lateral = Vec2::new(-h.y, h.x);
+    let consider = |st: &mut SliceState, slice: usize, hi: f32, edge: bool| {
+        let (lo, width) = (st.left_edge, hi - st.left_edge);
+        if width <= 0.0 || st.widest.is_some_and(|(w, _)| width <= w) {
+            return;
+        }
+        let mid = 0.5 * (lo + hi);
+        let at = robot + h * ((slice as f32 + 0.5) * slice_len) + lateral * mid;
+        if !edge || seen_free(scan, pose, at) {
+            st.widest = Some((width, mid));
+        }
+    };
+    for &key in pts.iter() {
+        let (s, c) = (
+            key.rem_euclid(16) as usize,
+            key.div_euclid(16) as f32 * 1.0e-3,
+        );
+        for t in s.saturating_sub(1)..(s + 2).min(SLICES) {
+            if let Some(st) = slices.get_mut(t) {
+                consider(st, t, c, !st.any);
+                st.any = true;
+                st.left_edge = c;
             }
-            pts.swap(j - 1, j);
-            j -= 1;
         }
     }
     let mut best: Option<Passage> = None;
-    for slice in 0..SLICES {
-        let mid_along = (slice as f32 + 0.5) * slice_len;
-        let near = |s: usize| s + 1 >= slice && s <= slice + 1;
-        let mut any = false;
-        let mut widest: Option<(f32, f32)> = None; // (width, lateral centre)
-        let mut left_edge = -half;
-        let mut consider = |lo: f32, hi: f32, edge: bool| {
-            let width = hi - lo;
-            if width <= 0.0 {
-                return;
-            }
-            let mid = 0.5 * (lo + hi);
-            let at = robot + h * mid_along + Vec2::new(-h.y, h.x) * mid;
-            if (!edge || seen_free(scan, pose, at)) && widest.is_none_or(|(w, _)| width > w) {
-                widest = Some((width, mid));
-            }
-        };
-        for &(s, c) in pts.iter() {
-            if !near(s) {
-                continue;
-            }
-            consider(left_edge, c, !any);
-            any = true;
-            left_edge = c;
-        }
-        if !any {
+    for (slice, st) in slices.iter_mut().enumerate() {
+        if !st.any {
             continue;
         }
-        consider(left_edge, half, true);
-        let (width, mid) = widest.unwrap_or((0.0, 0.0));
+        consider(st, slice, half, true);
+        let (width, mid) = st.widest.unwrap_or((0.0, 0.0));
+        let mid_along = (slice as f32 + 0.5) * slice_len;
         if width < min_width && best.is_none_or(|b| width < b.width) {
             best = Some(Passage {
-                centre: robot + h * mid_along + Vec2::new(-h.y, h.x) * mid,
+                centre: robot + h * mid_along + lateral * mid,
                 width,
                 distance: mid_along,
             });

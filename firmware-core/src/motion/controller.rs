@@ -203,7 +203,7 @@ impl BodyController {
     fn wheeled(&self, lim: &WheeledLimits, pose: Pose, demand: Demand, dt: f32) -> BodyCommand {
         let s = lim.spec();
         let g = &self.gains;
-        let (sin, cos) = (libm::sinf(pose.theta), libm::cosf(pose.theta));
+        let (sin, cos) = crate::avoidance::sin_cos(pose.theta);
         let h = Vec2::new(cos, sin);
         // The target (v*, ω*) before limits.
         let (v_t, w_t) = match demand {
@@ -259,7 +259,7 @@ impl BodyController {
     fn legged(&self, lim: &LeggedLimits, pose: Pose, demand: Demand, dt: f32) -> BodyCommand {
         let s = lim.spec();
         let g = &self.gains;
-        let (sin, cos) = (libm::sinf(pose.theta), libm::cosf(pose.theta));
+        let (sin, cos) = crate::avoidance::sin_cos(pose.theta);
         // World vector to body frame.
         let to_body = |u: Vec2| Vec2::new(cos * u.x + sin * u.y, -sin * u.x + cos * u.y);
         let (body_v, w_t) = match demand {
