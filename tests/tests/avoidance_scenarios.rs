@@ -271,3 +271,63 @@ fn laser_only_robot_avoids_what_it_sees() {
         );
     }
 }
+
+#[test]
+fn narrow_passage_is_seen_ahead_in_a_corridor() {
+    // The paper's corridor (Fig. 10-11): 2.4 m wide; an obstacle at E leaves a 1.15 m way
+    // between itself and one wall (and 0.35 m at the other). An independent robot walking down the corridor with its laser
+    // raises "narrow passage ahead" (for a 1.5 m wide formation) before it gets there, and not
+    // while the corridor is clear.
+    use firmware_core::avoidance::perception::detect_narrow_passage;
+    let obstacles = vec![
+        wall(0, (-2.0, 1.2), (14.0, 1.2), 0.05),
+        wall(1, (-2.0, -1.2), (14.0, -1.2), 0.05),
+        post(2, 8.0, -0.4, 0.4),
+    ];
+    let mut w = World::new(obstacles);
+    w.robots.push(Robot::wheeled(
+        Pose::new(0.0, 0.0, 0.0),
+        Vec2::new(12.0, 0.0),
+    ));
+    let mut first_seen: Option<f32> = None; // robot x
+    let mut narrowest: Option<(f32, f32)> = None; // (width, centre y) before reaching it
+    while w.robots[0].outcome.is_none() && w.now.secs_f32() < 60.0 {
+        let scan = w.scan(0);
+        let r = &w.robots[0];
+        // The direction of travel is the team's (toward the goal), not the robot's heading of the
+        // moment, which swings while it avoids.
+        let travel = (r.goal - r.pose.position())
+            .y
+            .atan2((r.goal - r.pose.position()).x);
+        let passage = detect_narrow_passage(&scan, r.pose, travel, 1.5, 3.0);
+        if r.pose.x < 4.0 {
+            assert_eq!(
+                passage, None,
+                "clear corridor read as narrow at x = {}",
+                r.pose.x
+            );
+        }
+        if let Some(p) = passage {
+            if std::env::var_os("VERBOSE").is_some() {
+                println!("at {:?}: {p:?}", r.pose);
+            }
+            first_seen.get_or_insert(r.pose.x);
+            if r.pose.x < 7.0 && narrowest.is_none_or(|(w, _)| p.width < w) {
+                narrowest = Some((p.width, p.centre.y));
+            }
+        }
+        w.step();
+    }
+    let x = first_seen.expect("the narrow way was never seen");
+    let (width, centre_y) = narrowest.expect("seen before reaching it");
+    println!(
+        "narrow passage first seen from x = {x:.2}; narrowest reading before it: width {width:.2} m, \
+         centre y {centre_y:.2}"
+    );
+    // Seen at least 2 m before the obstacle's front (x = 7.6).
+    assert!(x < 5.6, "seen late, from x = {x}");
+    // The free way beside the obstacle: from its top (y = 0) to the wall's face (y = 1.15).
+    assert!((width - 1.15).abs() < 0.15, "width {width}");
+    assert!((centre_y - 0.575).abs() < 0.15, "centre {centre_y}");
+    assert_eq!(w.robots[0].outcome, Some(Outcome::Arrived));
+}

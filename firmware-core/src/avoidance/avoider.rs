@@ -2,55 +2,67 @@
 //!
 //! # The rules, in the order a step applies them
 //!
-//! 1. **Radii.** Each obstacle in range gets its time-variable cycle radius
-//!    r = R_obstacle + R_robot + d_margin + τ·min(|v_robot − v_obstacle|, cap)
-//!    ([`time_variable_radius`]). If the goal lies inside a cycle but outside the safety circle
-//!    (R_obstacle + R_robot + d_margin) the cycle shrinks to pass through the goal, never below the
-//!    safety circle; a goal inside a safety circle is reported as [`StuckReason::GoalBlocked`].
+//! 1. **Radii.** Each obstacle gets its time-variable cycle radius
+//!    r = R_obstacle + R_robot + d_margin + τ·min(|v̄|, cap) ([`time_variable_radius`]), with v̄
+//!    the larger of the actual relative velocity (robot's minus obstacle's) and the intended one
+//!    (the free velocity toward the goal minus the obstacle's): a robot slowing down to turn must
+//!    not shrink the cycle under itself, which would chatter. If the goal lies inside a cycle but
+//!    outside the safety circle (R_obstacle + R_robot + d_margin) the cycle shrinks to pass
+//!    through the goal, never below the safety circle; a goal inside the safety circle of a
+//!    static obstacle is reported as [`StuckReason::GoalBlocked`] (a teammate or a moving
+//!    obstacle on the goal will move on). Obstacles more than `lookahead` beyond their cycle are
+//!    out of range: they count only for clusters (rule 4).
 //! 2. **Engaging (Kim et al.).** An obstacle is engaged when the straight relative path to the goal
 //!    (the free velocity minus the obstacle's velocity, followed until the goal is reached) comes
 //!    closer to its core (centre or wall line) than its radius r, and actually approaches it. A
-//!    second pass checks the velocity the field produced the same way over the look-ahead
-//!    distance, so that following one cycle never runs into another obstacle's.
+//!    second pass checks the velocity the fields produced the same way over the look-ahead
+//!    distance, so that following one cycle does not run into another obstacle's.
 //! 3. **Leaving.** An engaged obstacle is left once the straight path to the goal clears it:
 //!    either it passes it at r·(1 + h) or more, or it leads away from it by more than the angle δ
 //!    (the robot is past the tangent point). Distance along a straight line to a convex set is
-//!    convex, so once the path recedes it never comes back: leaving never chatters back into
+//!    convex, so once the path recedes it never comes back: leaving does not chatter back into
 //!    engaging.
-//! 4. **Direction.** Obstacles whose cycles overlap (core distance < r_i + r_j) form a cluster:
-//!    the robot cannot pass between them, so the whole cluster shares one sense of rotation and is
-//!    rounded as one body: no local minimum between overlapping obstacles. A new cluster's sense is
-//!    the side needing the smaller turn: from the robot, the cluster's inflated members subtend an
-//!    angular interval [lo, hi] about the direction of relative motion; passing right costs −lo,
-//!    passing left costs hi; within `tie_band` the robot keeps right (counter-clockwise, obstacle on
-//!    its left), so two robots meeting head-on both swerve to their right and part. The chosen sense
-//!    is remembered per obstacle (by map index, teammate id, or for scan obstacles by position) and
-//!    kept while it is engaged and for `sense_memory` after: the robot never chatters between the
-//!    two senses. The exception is the road rule: a cluster with a teammate in it is always
-//!    rounded counter-clockwise. Teammates avoid each other at once; in opposite senses their
-//!    fields would carry both the same way side by side without end, in the same sense they
-//!    revolve about each other and part.
+//! 4. **Direction.** Obstacles the robot cannot pass between (the gap between their safety
+//!    circles narrower than `passage_slack`) form a cluster, which shares one sense of rotation and
+//!    is rounded as one body: no local minimum between overlapping obstacles. (Hysteresis: a robot
+//!    already passing between two obstacles, which it remembers with opposite senses, keeps the
+//!    passage until the safety circles themselves overlap.) A new cluster's sense is the side
+//!    needing the smaller turn: from the robot, the cluster's inflated members subtend an angular
+//!    interval [lo, hi] about the direction of relative motion toward the goal; passing right costs
+//!    −lo, passing left costs hi; within `tie_band` the robot keeps right (counter-clockwise,
+//!    obstacle on its left). The chosen sense is remembered per obstacle (by map index, teammate id,
+//!    or for scan obstacles by position) and kept while it is engaged and for `sense_memory` after;
+//!    within a cluster the sense of the obstacle that governed last wins: the robot never chatters
+//!    between the two senses. The road rule overrides all this: a cluster with a teammate in it is
+//!    always rounded counter-clockwise. Teammates avoid each other at the same time; in opposite
+//!    senses their fields would carry both the same way side by side without end, in the same
+//!    sense they revolve about each other and part.
 //! 5. **Combining.** Among the engaged obstacles the one whose cycle the robot is deepest in, the
 //!    least s = d − r, governs. Others within `blend_band` of it are blended in linearly, so the
-//!    command does not jump where two cycles meet. Each engaged obstacle contributes its own
-//!    obstacle's velocity plus the direction of its field (eq. 5 or 8) at the robot's relative
-//!    position: the cycle lives in the obstacle's moving frame, so with ṗ = v_obstacle + λ f(p − c),
-//!    λ > 0, the relative V̇ is λ · 2ργ(r² − V)V and the Lyapunov argument of eqs. 6-7 holds for
-//!    moving obstacles and for walls (a wall's "moving virtual circle" is centred on its nearest
-//!    point, which slides along the wall perpendicular to p − c, so V̇ is unchanged).
+//!    command does not jump where two cycles meet. Each engaged obstacle contributes its velocity
+//!    plus the direction of its field (eq. 5 or 8) at the robot's relative position: the cycle
+//!    lives in the obstacle's moving frame, so with ṗ = v_obstacle + λ f(p − c), λ > 0, the relative
+//!    V̇ is λ · 2ργ(r² − V)V and the Lyapunov argument of eqs. 6-7 holds for moving obstacles and for
+//!    walls (a wall's "moving virtual circle" is centred on its nearest point, which slides along
+//!    the wall perpendicular to p − c, so V̇ keeps the same form). A teammate, which avoids us as we
+//!    avoid it, contributes `teammate_share` (half) of its velocity, as in reciprocal velocity
+//!    obstacles.
 //! 6. **Speed.** The relative speed is the field's |f| (so a small ρ makes the robot pass slowly,
 //!    the paper's character factor), floored at `min_speed`, capped at the free speed
 //!    min(cruise, √(2·a·distance to goal)); the world speed is capped at the cruise speed keeping
 //!    the relative direction where the obstacle is slower than the cruise speed.
 //! 7. **Braking barrier.** Last, the desired velocity is scaled down (direction kept) so that the
 //!    robot closes on no obstacle's safety circle faster than it could stop before it at
-//!    `arrive_decel`: closing speed ≤ √(2·a·(d − safety − buffer)) and ≤ (d − safety − buffer)
-//!    per control period, for the velocity itself (what a legged
-//!    body does) and for its part along the current heading (what a wheeled body does while it
-//!    turns). The limit cycles keep the robot on its cycles; the barrier keeps the margin where
-//!    the body lags the field (a sharp turn at a concave corner between obstacles), and where
-//!    several fields disagree it makes the robot slow down rather than press on. It is a safety
-//!    filter on top of the paper's method, not part of it.
+//!    `arrive_decel`: closing speed ≤ √(2·a·gap) and ≤ gap per control period, gap counted from
+//!    `brake_buffer` outside the safety circle; for the velocity itself (what a legged body does)
+//!    and for its part along the current heading (what a wheeled body does while it turns). Where
+//!    the blend must brake, an engaged obstacle's own field is taken instead if it goes faster
+//!    within the barrier (at a concave corner between cycles, the next one round leads on). A
+//!    direction the barrier allows but the heading does not is handed on at 1 mm/s, so a wheeled
+//!    body turns onto it in place. The limit cycles keep the robot on its cycles; the barrier
+//!    keeps the margin where the body lags the field, and makes the robot stop rather than press
+//!    on where fields disagree. It is a safety filter on top of the paper's method, not part of
+//!    it.
 //! 8. **Stuck.** The avoider tracks the best distance to the goal; no improvement by
 //!    `progress_min` within `stuck_window` latches [`StuckReason::NoProgress`] until the goal moves
 //!    (by more than `goal_change`) or [`Avoider::reset`]. So a robot either arrives or says it is

@@ -111,6 +111,22 @@ const MAX_GAMMA: f32 = 1.0e6;
 /// One obstacle's limit cycle: eq. 5 (clockwise) or eq. 8 (counter-clockwise) around `centre`,
 /// with radius r, character factor ρ (1/s: on the cycle the field moves at ρr) and convergence
 /// factor γ (1/m²: how hard the field pulls onto the cycle; γr² of order 1 gives a gentle spiral).
+///
+/// ```
+/// use firmware_core::avoidance::{LimitCycle, Rotation};
+/// use firmware_core::geometry::Vec2;
+///
+/// let c = LimitCycle::new_checked(Vec2::new(1.0, 1.0), 0.5, 2.0, 1.5, Rotation::Clockwise).unwrap();
+/// // On the cycle, east of the centre, eq. 5 points due south at ρr = 1 m/s.
+/// let v = c.velocity(Vec2::new(1.5, 1.0));
+/// assert!((v - Vec2::new(0.0, -1.0)).norm() < 1e-6);
+/// // Outside, V = x̃² + ỹ² decreases: dV/dt = 2ργ(r² − V)V < 0.
+/// let p = Vec2::new(2.0, 1.0);
+/// assert!(c.lyapunov_rate(p) < 0.0);
+/// assert!((2.0 * (p - c.centre()).dot(&c.velocity(p)) - c.lyapunov_rate(p)).abs() < 1e-5);
+/// let (heading, speed) = c.heading_speed(p).unwrap();
+/// assert!(heading < -core::f32::consts::FRAC_PI_2 && speed > 2.0);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LimitCycle {
     centre: Vec2,

@@ -8,18 +8,42 @@
 //! - [`Obstacle`], [`Obstacles`]: circles and wall segments, static or moving (teammates from
 //!   their heartbeats), validated on entry, in static storage.
 //! - [`Avoider`]: the per-step entry point, [`Avoider::steer`] → [`Steer`]: engaging and leaving
-//!   cycles, the sense of rotation with hysteresis, clusters of overlapping obstacles, blending,
-//!   stuck detection. Its module documentation states every rule.
+//!   cycles, the sense of rotation with hysteresis, clusters of obstacles too close to pass
+//!   between, blending, a braking barrier, stuck detection. Its module documentation states every
+//!   rule.
 //! - [`perception`]: a laser scan into obstacles, and the narrow-passage detector.
 //!
 //! Motion control (turning the desired velocity into a body command within limits) is the
 //! sibling module [`crate::motion`].
 //!
+//! # One control step
+//! ```text
+//! obstacles.clear();
+//! map obstacles in range        -> obstacles.push_nearest(o, position)
+//! extract_obstacles(scan, ...)  -> appends scan obstacles (independent robots; at scan rate)
+//! Obstacle::from_heartbeat(...) -> one per teammate, moved on by its velocity for the age
+//! avoider.steer(now, pose, velocity, goal, &obstacles)        -> Steer
+//! body.command(pose, Demand::Velocity { velocity: steer.velocity(), heading: None }, dt)
+//!     (Demand::HoldStill for Arrived, Stuck, Invalid; Stuck is also an event to report)
+//! ```
+//!
+//! # Cost on target
+//! Measured on a Cortex-M4 under QEMU (`mps2-an386`, `-icount shift=0`, release, fat LTO):
+//! `steer` with 8 obstacles (5 posts, 2 walls, a moving teammate) while avoiding, about 7.0k
+//! instructions a call and 1.1 KB of stack; with 16 obstacles in a dense patch, 17.6k (clusters
+//! are O(n²)). A [`crate::motion::BodyController::command`], 0.6k. [`perception::extract_obstacles`]
+//! on 181 beams, 32k and 2.0 KB of stack; [`perception::detect_narrow_passage`], 45k and 1.8 KB: run
+//! those two at the scan rate, not every control step. The hot paths avoid libm's `sinf`/`cosf`,
+//! which compute in f64 (about 1200 instructions each on a Cortex-M4F; [`sin_cos`] takes some 40),
+//! and compare squared distances where they can (libm's `sqrtf` is software: about 50).
+//!
 //! # Not supported
-//! Obstacles are circles and segments: concave shapes are unions of them (overlapping ones are
-//! rounded as one cluster). Scan obstacles are taken as static (no tracking of their velocity).
-//! The avoider is reactive: it does not plan, so a goal behind a long enough dead end is reported
-//! as stuck rather than found.
+//! Obstacles are circles and segments: other shapes are unions of them (obstacles too close to
+//! pass between are rounded as one cluster). Scan obstacles are taken as static (no tracking of
+//! their velocity) and as seen: a laser with a 180° field of view forgets what is behind it. The
+//! avoider is reactive: it does not plan, so a goal beyond a dead end, or in a pocket it cannot
+//! leave without moving away from the goal for longer than `stuck_window`, is reported as stuck
+//! rather than found.
 
 mod avoider;
 mod geom;

@@ -18,13 +18,16 @@
 //! The free width ahead is measured in a corridor along the direction of travel, `lookahead` long
 //! and 2·`min_width` to each side, cut into slices. In each slice the returns (of that slice and its
 //! neighbours, so a slice is as thick as a robot) split the lateral range into free intervals.
-//! An interval between two returns is free space the robot could aim for (even where an obstacle
-//! nearer by shadows it); an interval between the outermost return and the window's edge counts
-//! only if the laser saw through its middle (what lies behind a wall is unknown, not free). The
-//! slice's free width is its widest such interval. If the narrowest slice's free
-//! width is below `min_width`, that is the passage: its centre and width. A gap that opens onto the
-//! window's edge is measured up to the edge, so a single wall with open space beside it never
-//! reads as narrow.
+//! An interval between two returns is free space the robot could aim for unless the laser saw a
+//! surface at its middle (two returns off one wall), even where an obstacle nearer by shadows it;
+//! an interval between the outermost return and the window's edge counts only if the laser saw
+//! through its middle (what lies behind a wall is unknown, not free). The slice's free width is
+//! its widest such interval; a slice with none (a wall across the way) is not a passage. If the
+//! narrowest slice's free width is below `min_width`, that is the passage: its centre and width. A
+//! gap that opens onto the window's edge is measured up to the edge, so a single wall with open
+//! space beside it never reads as narrow. Give the team's direction of travel as `heading`, not the
+//! heading of the moment of a robot that is swerving round something: a look-ahead that points
+//! into a wall sees no way through there.
 
 use super::obstacle::{Obstacle, ObstacleSource, Obstacles};
 use crate::config::MAX_SCAN_BEAMS;
@@ -365,7 +368,27 @@ const SLICES: usize = 12;
 /// The narrowest free width ahead of a robot at `pose` travelling along `heading` (radians,
 /// world), if it is below `min_width` within `lookahead` metres (see the module documentation).
 /// `None` when the way ahead is at least `min_width` wide, and for unusable inputs (a bad scan,
-/// pose, heading, or a non-positive width or look-ahead).
+/// pose, heading, or a non-positive width or look-ahead). The Controller raises "narrow passage
+/// ahead: switch to line" on `Some` for its formation's width.
+///
+/// ```
+/// use firmware_core::avoidance::perception::detect_narrow_passage;
+/// use firmware_core::geometry::Pose;
+/// use firmware_core::sensors::RangeScan;
+///
+/// // A corridor 2 m wide seen from its middle, walls at y = ±1 (beams over ±90°, 1° apart).
+/// let mut scan = RangeScan::new(-core::f32::consts::FRAC_PI_2, 1f32.to_radians(), 6.0);
+/// for k in 0..181 {
+///     let a = scan.angle_min + k as f32 * scan.angle_increment;
+///     let to_wall = if a.sin().abs() > 1e-3 { 1.0 / a.sin().abs() } else { 6.0 };
+///     scan.ranges.push(to_wall.min(6.0)).unwrap();
+/// }
+/// let pose = Pose::new(0.0, 0.0, 0.0);
+/// // A 1.5 m formation fits; a 2.5 m one does not.
+/// assert_eq!(detect_narrow_passage(&scan, pose, 0.0, 1.5, 3.0), None);
+/// let p = detect_narrow_passage(&scan, pose, 0.0, 2.5, 3.0).unwrap();
+/// assert!((p.width - 2.0).abs() < 0.05 && p.centre.y.abs() < 0.05);
+/// ```
 #[must_use]
 pub fn detect_narrow_passage(
     scan: &RangeScan,
@@ -423,7 +446,15 @@ pub fn detect_narrow_passage(
         }
         let mid = 0.5 * (lo + hi);
         let at = robot + h * ((slice as f32 + 0.5) * slice_len) + lateral * mid;
-        if !edge || seen_free(scan, pose, at) {
+        // Between two returns, free unless the laser saw a surface there (a hidden gap, in the
+        // shadow of something nearer, is room the team may use). Beyond the outermost return,
+        // free only where seen free: what lies behind a wall is unknown, not room.
+        let usable = match seen(scan, pose, at) {
+            Seen::Free => true,
+            Seen::Hidden => !edge,
+            Seen::Occupied => false,
+        };
+        if usable {
             st.widest = Some((width, mid));
         }
     };
@@ -446,7 +477,11 @@ pub fn detect_narrow_passage(
             continue;
         }
         consider(st, slice, half, true);
-        let (width, mid) = st.widest.unwrap_or((0.0, 0.0));
+        // No usable interval: nothing known to pass through (a wall across the way, or all
+        // hidden). Not a passage; the avoider deals with a blocked way.
+        let Some((width, mid)) = st.widest else {
+            continue;
+        };
         let mid_along = (slice as f32 + 0.5) * slice_len;
         if width < min_width && best.is_none_or(|b| width < b.width) {
             best = Some(Passage {
@@ -459,8 +494,19 @@ pub fn detect_narrow_passage(
     best
 }
 
-/// Whether the beam toward `at` reached beyond it (the laser saw that point free).
-fn seen_free(scan: &RangeScan, pose: Pose, at: Vec2) -> bool {
+/// What the laser knows of a point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Seen {
+    /// The beam toward it went beyond it.
+    Free,
+    /// The beam toward it ended there (within the beam's footprint): the point is on a surface.
+    Occupied,
+    /// The beam toward it ended short of it, or none points there: unknown.
+    Hidden,
+}
+
+/// What the beam toward `at` says of it.
+fn seen(scan: &RangeScan, pose: Pose, at: Vec2) -> Seen {
     let d = at - pose.position();
     let dist = super::geom::norm(d);
     let bearing = crate::geometry::wrap_angle(libm::atan2f(d.y, d.x) - pose.theta - scan.angle_min);
@@ -471,12 +517,15 @@ fn seen_free(scan: &RangeScan, pose: Pose, at: Vec2) -> bool {
     };
     let k = libm::roundf(bearing / scan.angle_increment);
     if !(k >= 0.0 && (k as usize) < scan.ranges.len()) {
-        return false; // outside the field of view: unknown
+        return Seen::Hidden; // outside the field of view
     }
+    // A surface seen at a grazing angle spreads over the gap between two beams.
+    let footprint = 0.05f32.max(2.0 * dist * scan.angle_increment);
     match scan.ranges.get(k as usize) {
-        Some(&r) if r.is_finite() && r >= scan.max_range => true,
-        Some(&r) if r.is_finite() => r > dist,
-        _ => false,
+        Some(&r) if r.is_finite() && r >= scan.max_range => Seen::Free,
+        Some(&r) if r.is_finite() && r > dist + footprint => Seen::Free,
+        Some(&r) if r.is_finite() && r >= dist - footprint => Seen::Occupied,
+        _ => Seen::Hidden,
     }
 }
 
