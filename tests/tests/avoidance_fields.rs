@@ -13,7 +13,13 @@
 //! straight-line distance, over the runs that arrived: mean, median, max), the share that arrived,
 //! how many reported stuck and why, and how many failed silently (timed out without saying so).
 //! For the stuck runs, a grid search in the robot's configuration space (obstacles inflated by
-//! robot radius + margin) says whether a path existed at all.
+//! robot radius + margin) says whether a path existed at all. A fourth set puts three robots in
+//! each of 40 fields at once, crossing each other's ways.
+//!
+//! What is promised is asserted exactly: no silent failure, the margin kept on every step. The
+//! performance figures (share arrived, median path ratio) are asserted a little below where they
+//! stand, to catch regressions; the report gives the numbers. `debug_one_field` (ignored) prints a
+//! run step by step (`SEED=n`, `DENSE=1`) for plotting.
 
 mod avoidance_world;
 

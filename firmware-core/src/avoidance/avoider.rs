@@ -414,6 +414,10 @@ impl Avoider {
     /// Returns [`Steer::Invalid`] (and changes nothing) if the pose, velocity or goal is not
     /// finite or beyond ±10 km (±100 m/s). The velocity of the result is always finite and no
     /// faster than the cruise speed (where obstacles are slower than it).
+    ///
+    /// Call it only while the robot is meant to make for `goal`: the progress watch counts the
+    /// time between calls, so after the robot held still on purpose (its own slot of the
+    /// formation protocol, say) call [`Avoider::reset`] before steering again.
     pub fn steer(
         &mut self,
         now: Instant,
@@ -538,7 +542,8 @@ impl Avoider {
             }
         }
 
-        // Rule 4: clusters of overlapping cycles (union-find over the obstacles in range).
+        // Rule 4: clusters of obstacles too close to pass between (union-find over all of them:
+        // a cluster's far members matter for the side to round it by).
         let mut parent = [0usize; MAX_OBSTACLES];
         for (i, slot) in parent.iter_mut().enumerate() {
             *slot = i;
