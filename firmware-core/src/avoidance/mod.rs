@@ -32,7 +32,7 @@
 //! `steer` with 8 obstacles (5 posts, 2 walls, a moving teammate) while avoiding, about 7.0k
 //! instructions a call and 1.1 KB of stack; with 16 obstacles in a dense patch, 17.6k (clusters
 //! are O(n²)). A [`crate::motion::BodyController::command`], 0.6k. [`perception::extract_obstacles`]
-//! on 181 beams, 32k and 2.0 KB of stack; [`perception::detect_narrow_passage`], 45k and 1.8 KB: run
+//! on 181 beams, 32k and 2.0 KB of stack; [`perception::detect_narrow_passage`], 49k and 1.8 KB: run
 //! those two at the scan rate, not every control step. The hot paths avoid libm's `sinf`/`cosf`,
 //! which compute in f64 (about 1200 instructions each on a Cortex-M4F; [`sin_cos`] takes some 40),
 //! and compare squared distances where they can (libm's `sqrtf` is software: about 50).
