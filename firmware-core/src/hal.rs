@@ -1,12 +1,15 @@
-//! The device traits: the few methods the core needs of each device, each with its own error
+//! The device traits, and the [`Runner`] that connects them to the [`Controller`]: the few methods the core needs of each device, each with its own error
 //! type (smoltcp's `phy::Device`, embassy's driver traits). Implemented by the drivers in
 //! [`crate::drivers`] on real hardware and by `hal-mock` on the host.
 //!
 //! Every method is non-blocking: it returns what is there now. A device that fails returns its
 //! error; the runner counts it and carries on without that device for the step.
 
-use crate::config::MAX_SIGHTINGS;
+use crate::config::{MAX_FRAMES_PER_STEP, MAX_SIGHTINGS};
+use crate::controller::{Controller, Inputs, Outputs, RadioPayload};
+use crate::motion::BodyCommand;
 use crate::sensors::{OdometryDelta, RangeScan, Sighting};
+use crate::time::Instant;
 use protocol::RADIO_PAYLOAD_LEN;
 
 /// A broadcast radio carrying protocol frames.
@@ -65,4 +68,174 @@ pub trait RangeSensor {
     /// # Errors
     /// The device's error.
     fn read(&mut self, out: &mut RangeScan) -> Result<bool, Self::Error>;
+}
+
+/// The body's actuators.
+pub trait Drive {
+    /// What can go wrong.
+    type Error: core::fmt::Debug;
+
+    /// Applies a command (already within the body's limits).
+    ///
+    /// # Errors
+    /// The device's error; the body keeps its previous command or stops, as the hardware does.
+    fn command(&mut self, command: &BodyCommand) -> Result<(), Self::Error>;
+}
+
+/// A device the robot does not have (a dependent robot's laser): never has a reading.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct NotFitted;
+
+impl RangeSensor for NotFitted {
+    type Error = core::convert::Infallible;
+    fn read(&mut self, _: &mut RangeScan) -> Result<bool, Self::Error> {
+        Ok(false)
+    }
+}
+
+impl Camera for NotFitted {
+    type Error = core::convert::Infallible;
+    fn read(
+        &mut self,
+        out: &mut heapless::Vec<Sighting, MAX_SIGHTINGS>,
+    ) -> Result<bool, Self::Error> {
+        out.clear();
+        Ok(false)
+    }
+}
+
+/// Device errors the runner has counted. A failing device degrades the robot, never stops it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DeviceStats {
+    /// Odometer reads that failed (the step runs without prediction).
+    pub odometer_errors: u32,
+    /// Camera reads that failed (no sightings: q falls).
+    pub camera_errors: u32,
+    /// Range-sensor reads that failed (no scan obstacles this step).
+    pub range_errors: u32,
+    /// Radio receives that failed.
+    pub radio_receive_errors: u32,
+    /// Radio transmits that failed (the frame is lost).
+    pub radio_transmit_errors: u32,
+    /// Drive commands that failed.
+    pub drive_errors: u32,
+}
+
+/// Connects the devices to a [`Controller`]: each [`Runner::poll`] reads every device, steps the
+/// Controller, and writes the drive command and the frames.
+#[derive(Debug)]
+pub struct Runner<R, O, C, S, D, const N: usize> {
+    /// The firmware.
+    pub controller: Controller<N>,
+    /// The radio.
+    pub radio: R,
+    /// The odometer.
+    pub odometer: O,
+    /// The camera.
+    pub camera: C,
+    /// The range sensor ([`NotFitted`] if none).
+    pub range: S,
+    /// The drive.
+    pub drive: D,
+    stats: DeviceStats,
+    sightings: heapless::Vec<Sighting, MAX_SIGHTINGS>,
+    scan: RangeScan,
+    frames: heapless::Vec<RadioPayload, MAX_FRAMES_PER_STEP>,
+}
+
+impl<R, O, C, S, D, const N: usize> Runner<R, O, C, S, D, N>
+where
+    R: Radio,
+    O: Odometer,
+    C: Camera,
+    S: RangeSensor,
+    D: Drive,
+{
+    /// A runner of `controller` on these devices.
+    pub fn new(
+        controller: Controller<N>,
+        radio: R,
+        odometer: O,
+        camera: C,
+        range: S,
+        drive: D,
+    ) -> Self {
+        Self {
+            controller,
+            radio,
+            odometer,
+            camera,
+            range,
+            drive,
+            stats: DeviceStats::default(),
+            sightings: heapless::Vec::new(),
+            scan: RangeScan::new(0.0, 0.0, 0.0),
+            frames: heapless::Vec::new(),
+        }
+    }
+
+    /// The device errors counted so far.
+    pub fn stats(&self) -> &DeviceStats {
+        &self.stats
+    }
+
+    /// One control step at `now`. Returns the Controller's outputs (call again by
+    /// `next_step_at`).
+    pub fn poll(&mut self, now: Instant) -> Outputs {
+        let count = |c: &mut u32| *c = c.saturating_add(1);
+        let odometry = match self.odometer.read() {
+            Ok(d) => Some(d),
+            Err(_) => {
+                count(&mut self.stats.odometer_errors);
+                None
+            }
+        };
+        let fresh_camera = match self.camera.read(&mut self.sightings) {
+            Ok(fresh) => fresh,
+            Err(_) => {
+                count(&mut self.stats.camera_errors);
+                false
+            }
+        };
+        let fresh_scan = match self.range.read(&mut self.scan) {
+            Ok(fresh) => fresh,
+            Err(_) => {
+                count(&mut self.stats.range_errors);
+                false
+            }
+        };
+        self.frames.clear();
+        while !self.frames.is_full() {
+            let mut buf = [0u8; RADIO_PAYLOAD_LEN];
+            match self.radio.receive(&mut buf) {
+                Ok(Some(n)) => {
+                    if let Some(p) = buf.get(..n).and_then(RadioPayload::new) {
+                        let _ = self.frames.push(p);
+                    }
+                }
+                Ok(None) => break,
+                Err(_) => {
+                    count(&mut self.stats.radio_receive_errors);
+                    break;
+                }
+            }
+        }
+        let inputs = Inputs {
+            odometry,
+            sightings: fresh_camera.then_some(self.sightings.as_slice()),
+            scan: fresh_scan.then_some(&self.scan),
+            frames: &self.frames,
+            external_pose: None,
+        };
+        let out = self.controller.step(now, &inputs);
+        if self.drive.command(&out.command).is_err() {
+            count(&mut self.stats.drive_errors);
+        }
+        for frame in &out.transmit {
+            if self.radio.transmit(frame.as_bytes()).is_err() {
+                count(&mut self.stats.radio_transmit_errors);
+            }
+        }
+        out
+    }
 }

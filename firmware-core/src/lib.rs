@@ -9,6 +9,7 @@
 
 pub mod avoidance;
 pub mod config;
+pub mod controller;
 pub mod drivers;
 pub mod formation;
 pub mod geometry;

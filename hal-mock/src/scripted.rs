@@ -21,7 +21,8 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use firmware_core::config::MAX_SIGHTINGS;
-use firmware_core::hal::{Camera, Odometer, Radio, RangeSensor};
+use firmware_core::hal::{Camera, Drive, Odometer, Radio, RangeSensor};
+use firmware_core::motion::BodyCommand;
 use firmware_core::sensors::{OdometryDelta, RangeScan, Sighting};
 use protocol::RADIO_PAYLOAD_LEN;
 
@@ -385,5 +386,48 @@ impl embedded_io::Write for ScriptedSerial {
 
     fn flush(&mut self) -> Result<(), MockError> {
         Ok(())
+    }
+}
+
+/// A scripted drive: records every command; each call is answered by the next scripted result
+/// (`Ok` once the script is exhausted, so a test can script only the failures it cares about).
+#[derive(Debug, Clone)]
+pub struct ScriptedDrive {
+    answers: Script<Result<(), MockError>>,
+    commands: Arc<Mutex<Vec<BodyCommand>>>,
+}
+
+impl ScriptedDrive {
+    /// A drive answering these, then `Ok`.
+    pub fn new(answers: impl IntoIterator<Item = Result<(), MockError>>) -> Self {
+        Self {
+            answers: Script::new("ScriptedDrive", answers),
+            commands: Arc::default(),
+        }
+    }
+
+    /// Every command received so far.
+    pub fn commands(&self) -> Vec<BodyCommand> {
+        self.commands
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone()
+    }
+
+    /// Panics unless every scripted answer was given.
+    pub fn done(&self) {
+        self.answers.done();
+    }
+}
+
+impl Drive for ScriptedDrive {
+    type Error = MockError;
+
+    fn command(&mut self, command: &BodyCommand) -> Result<(), MockError> {
+        self.commands
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(*command);
+        self.answers.lock().pop_front().unwrap_or(Ok(()))
     }
 }

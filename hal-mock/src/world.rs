@@ -9,7 +9,8 @@
 use std::collections::VecDeque;
 
 use firmware_core::config::MAX_SIGHTINGS;
-use firmware_core::hal::{Camera, Odometer, Radio, RangeSensor};
+use firmware_core::hal::{Camera, Drive, Odometer, Radio, RangeSensor};
+use firmware_core::motion::BodyCommand;
 use firmware_core::sensors::{OdometryDelta, RangeScan, Sighting};
 use protocol::RADIO_PAYLOAD_LEN;
 
@@ -152,5 +153,27 @@ impl RangeSensor for RangePort {
             }
             None => Ok(false),
         }
+    }
+}
+
+/// A drive port: the last command, for the world to apply.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DrivePort {
+    /// The last command received.
+    pub command: Option<BodyCommand>,
+    /// The drive is dead: commands fail and the body stops.
+    pub failed: bool,
+}
+
+impl Drive for DrivePort {
+    type Error = PortError;
+
+    fn command(&mut self, command: &BodyCommand) -> Result<(), PortError> {
+        if self.failed {
+            self.command = None;
+            return Err(PortError);
+        }
+        self.command = Some(*command);
+        Ok(())
     }
 }

@@ -99,6 +99,12 @@ impl<const SENDERS: usize> Link<SENDERS> {
         self.next_seq
     }
 
+    /// Moves the next sequence number up to `floor` if it is below (never down): a robot that
+    /// rebooted derives a floor above any number it used before (see `SPEC.md`, Replay).
+    pub fn raise_seq(&mut self, floor: u32) {
+        self.next_seq = self.next_seq.max(floor);
+    }
+
     /// The receive counters.
     pub fn stats(&self) -> &RxStats {
         &self.stats

@@ -10,6 +10,8 @@ pub enum DriveError<P, D> {
     Pwm(P),
     /// The direction pin failed.
     Pin(D),
+    /// A legged body's command sent to a wheeled drive: the drive stops instead.
+    WrongBody,
 }
 
 impl<P: core::fmt::Debug, D: core::fmt::Debug> core::fmt::Display for DriveError<P, D> {
@@ -17,6 +19,7 @@ impl<P: core::fmt::Debug, D: core::fmt::Debug> core::fmt::Display for DriveError
         match self {
             DriveError::Pwm(e) => write!(f, "PWM error: {e:?}"),
             DriveError::Pin(e) => write!(f, "direction pin error: {e:?}"),
+            DriveError::WrongBody => f.write_str("a legged command for a wheeled drive"),
         }
     }
 }
@@ -107,4 +110,28 @@ where
     let duty = libm::roundf(fraction * max_duty as f32) as u16;
     pwm.set_duty_cycle(duty.min(max_duty))
         .map_err(DriveError::Pwm)
+}
+
+impl<PL, PR, DL, DR, PE, DE> crate::hal::Drive for PwmDifferentialDrive<PL, PR, DL, DR>
+where
+    PL: SetDutyCycle<Error = PE>,
+    PR: SetDutyCycle<Error = PE>,
+    DL: OutputPin<Error = DE>,
+    DR: OutputPin<Error = DE>,
+    PE: core::fmt::Debug,
+    DE: core::fmt::Debug,
+{
+    type Error = DriveError<PE, DE>;
+
+    fn command(&mut self, command: &crate::motion::BodyCommand) -> Result<(), Self::Error> {
+        match *command {
+            crate::motion::BodyCommand::Wheeled { left, right, .. } => {
+                self.set_wheel_speeds(left, right)
+            }
+            crate::motion::BodyCommand::Legged { .. } => {
+                self.stop()?;
+                Err(DriveError::WrongBody)
+            }
+        }
+    }
 }

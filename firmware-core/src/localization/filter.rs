@@ -1176,10 +1176,7 @@ mod tests {
     fn ram_is_26_bytes_a_particle_plus_a_fixed_part() {
         assert_eq!(size_of::<Particle>(), 24);
         let fixed = size_of::<ParticleFilter<64>>() - 64 * 26;
-        assert_eq!(
-            size_of::<ParticleFilter<512>>(),
-            512 * 26 + fixed
-        );
+        assert_eq!(size_of::<ParticleFilter<512>>(), 512 * 26 + fixed);
         assert!(fixed < 256, "{fixed}");
     }
 

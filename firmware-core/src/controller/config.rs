@@ -1,0 +1,322 @@
+//! The Controller's configuration: one struct of everything a robot is, built with `with_*`
+//! methods from [`ControllerConfig::new`] and checked as a whole by [`ControllerConfig::validate`].
+
+use core::fmt;
+
+use crate::avoidance::perception::ExtractParams;
+use crate::avoidance::{Avoider, AvoiderParams, Obstacle};
+use crate::config::MAX_OBSTACLES;
+use crate::formation::{ConfigError as ProtocolConfigError, ProtocolConfig};
+use crate::geometry::Pose;
+use crate::localization::{ConfigError as FilterConfigError, FilterConfig, LandmarkMap};
+use crate::motion::{BodyLimits, LeggedLimits, LeggedSpec, WheeledLimits, WheeledSpec};
+
+/// A body as specified; [`BodySpec::limits`] validates it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BodySpec {
+    /// A differential drive.
+    Wheeled(WheeledSpec),
+    /// A legged body.
+    Legged(LeggedSpec),
+}
+
+impl BodySpec {
+    /// The validated limits.
+    ///
+    /// # Errors
+    /// [`ConfigError::Body`] naming the offending field.
+    pub fn limits(&self) -> Result<BodyLimits, ConfigError> {
+        match self {
+            BodySpec::Wheeled(s) => WheeledLimits::new_checked(*s).map(BodyLimits::Wheeled),
+            BodySpec::Legged(s) => LeggedLimits::new_checked(*s).map(BodyLimits::Legged),
+        }
+        .map_err(|e| ConfigError::Body(e.field))
+    }
+
+    /// The protocol's name for it.
+    pub fn kind(&self) -> Body {
+        match self {
+            BodySpec::Wheeled(_) => Body::Wheeled,
+            BodySpec::Legged(_) => Body::Legged,
+        }
+    }
+}
+use crate::time::Duration;
+use protocol::{Body, RobotId, Role, Shape, TeamKey};
+
+/// Where a robot's pose estimate comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Localization {
+    /// The particle filter of Section 2.2, started from a known pose (with this spread: position
+    /// σ metres, heading σ radians) or, with `None`, anywhere in the filter's bounds.
+    Filter {
+        /// Known start pose and its spread, or unknown.
+        start: Option<(Pose, f32, f32)>,
+    },
+    /// An external tracker (motion capture, UWB) hands the pose in every step
+    /// ([`crate::controller::Inputs::external_pose`]); the filter does not run. The paper's
+    /// formation simulations assume exactly this.
+    External,
+}
+
+/// Which sightings the robot uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Sees {
+    /// Static landmarks of the map (independent robots).
+    pub landmarks: bool,
+    /// Sequenced-colour markers on teammates (range only, far).
+    pub sequenced_colour: bool,
+    /// Single-colour markers on teammates (range and bearing, near).
+    pub single_colour: bool,
+}
+
+impl Sees {
+    /// What an independent robot uses: the map's landmarks.
+    pub const INDEPENDENT: Self = Self {
+        landmarks: true,
+        sequenced_colour: false,
+        single_colour: false,
+    };
+    /// What a dependent robot uses: the independent robots' markers, both kinds.
+    pub const DEPENDENT: Self = Self {
+        landmarks: false,
+        sequenced_colour: true,
+        single_colour: true,
+    };
+}
+
+/// The corridor behaviour of the paper's Section 4.2: switch to single file at a narrow passage,
+/// and back once the last robot is through.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PassagePolicy {
+    /// Look for narrow passages in the range scan (independent robots with a laser).
+    pub detect: bool,
+    /// How far ahead to look, metres.
+    pub lookahead_m: f32,
+    /// A passage is narrow when its free width is below the formation's width across the
+    /// direction of travel plus this, metres (room for the robots' bodies and margins).
+    pub clearance_m: f32,
+    /// The formation to pass it in (the paper's "line": single file, our [`Shape::Column`]).
+    pub shape: Shape,
+    /// Its spacing, metres.
+    pub scale_m: f32,
+    /// A robot is through when it is this far past the passage's centre along the route, metres.
+    pub past_m: f32,
+}
+
+impl PassagePolicy {
+    /// Detection on, 4 m look-ahead, single file at 1 m spacing.
+    pub const DEFAULT: Self = Self {
+        detect: true,
+        lookahead_m: 4.0,
+        clearance_m: 0.8,
+        shape: Shape::Column,
+        scale_m: 1.0,
+        past_m: 1.0,
+    };
+}
+
+/// Why a configuration was refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ConfigError {
+    /// The formation protocol's part.
+    Protocol(ProtocolConfigError),
+    /// The particle filter's part.
+    Filter(FilterConfigError),
+    /// The avoider's part (the field it names).
+    Avoider(&'static str),
+    /// The body's limits (the field it names).
+    Body(&'static str),
+    /// A field of the Controller's own.
+    Field(&'static str),
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::Protocol(e) => write!(f, "formation protocol: {e}"),
+            ConfigError::Filter(e) => write!(f, "particle filter: {e}"),
+            ConfigError::Avoider(field) => write!(f, "avoider: bad {field}"),
+            ConfigError::Body(field) => write!(f, "body limits: bad {field}"),
+            ConfigError::Field(field) => write!(f, "controller: bad {field}"),
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+/// Everything one robot is.
+#[derive(Debug, Clone)]
+pub struct ControllerConfig {
+    /// Slot timing, ε, α, id and role (the id is [`RobotId::UNASSIGNED`] for a dependent robot
+    /// that claims one).
+    pub protocol: ProtocolConfig,
+    /// The body's limits.
+    pub body: BodySpec,
+    /// The body's footprint radius, metres.
+    pub radius_m: f32,
+    /// Teammates' footprint radii by body, metres (they are obstacles to avoid).
+    pub teammate_radius_m: [f32; 2],
+    /// The team's key.
+    pub key: TeamKey,
+    /// Where the pose estimate comes from.
+    pub localization: Localization,
+    /// The particle filter's tunables.
+    pub filter: FilterConfig,
+    /// The static landmarks (for robots that see them).
+    pub map: LandmarkMap,
+    /// Which sightings to use.
+    pub sees: Sees,
+    /// A fixed landmark-recognition validity q instead of the filter's (the paper's simulations
+    /// draw q per robot); `None`: the filter's (Definition 1).
+    pub fixed_validity: Option<f32>,
+    /// The avoider's parameters (its `robot_radius` is set from `radius_m`).
+    pub avoider: AvoiderParams,
+    /// Range-scan obstacle extraction.
+    pub extract: ExtractParams,
+    /// Static obstacles the robot knows of in advance.
+    pub map_obstacles: heapless::Vec<Obstacle, MAX_OBSTACLES>,
+    /// The corridor behaviour.
+    pub passage: PassagePolicy,
+    /// The control period: how often `step` wants to be called.
+    pub control_period: Duration,
+    /// A heartbeat older than this is no longer an obstacle.
+    pub heartbeat_max_age: Duration,
+    /// Seed of the core's PRNG (particles, claim nonce).
+    pub seed: u64,
+}
+
+impl ControllerConfig {
+    /// A robot of `role` and `body` with id `id`: the defaults of each part, a Pioneer- or
+    /// Aibo-like body, the markers its role uses, a 20 Hz control rate.
+    pub fn new(id: RobotId, role: Role, body: Body, key: TeamKey) -> Self {
+        Self {
+            protocol: ProtocolConfig::new(id, role, body),
+            body: match body {
+                Body::Wheeled => BodySpec::Wheeled(WheeledSpec::PIONEER),
+                Body::Legged => BodySpec::Legged(LeggedSpec::AIBO),
+            },
+            radius_m: if body == Body::Wheeled { 0.25 } else { 0.15 },
+            teammate_radius_m: [0.25, 0.15],
+            key,
+            localization: Localization::Filter { start: None },
+            filter: FilterConfig::DEFAULT,
+            map: LandmarkMap::new(),
+            sees: if role == Role::Independent {
+                Sees::INDEPENDENT
+            } else {
+                Sees::DEPENDENT
+            },
+            fixed_validity: None,
+            avoider: AvoiderParams::default(),
+            extract: ExtractParams::default(),
+            map_obstacles: heapless::Vec::new(),
+            passage: PassagePolicy::DEFAULT,
+            control_period: Duration::from_millis(50),
+            heartbeat_max_age: Duration::from_secs(2),
+            seed: 1,
+        }
+    }
+
+    /// With these protocol settings (keeps id, role and body consistent with the rest).
+    pub fn with_protocol(mut self, protocol: ProtocolConfig) -> Self {
+        self.protocol = protocol;
+        self
+    }
+
+    /// With body limits and footprint radius.
+    pub fn with_body(mut self, body: BodySpec, radius_m: f32) -> Self {
+        self.body = body;
+        self.protocol.body = body.kind();
+        self.radius_m = radius_m;
+        self
+    }
+
+    /// With a localization source.
+    pub fn with_localization(mut self, localization: Localization) -> Self {
+        self.localization = localization;
+        self
+    }
+
+    /// With a landmark map.
+    pub fn with_map(mut self, map: LandmarkMap) -> Self {
+        self.map = map;
+        self
+    }
+
+    /// With a fixed validity q.
+    pub fn with_fixed_validity(mut self, q: f32) -> Self {
+        self.fixed_validity = Some(q);
+        self
+    }
+
+    /// With a PRNG seed.
+    pub fn with_seed(mut self, seed: u64) -> Self {
+        self.seed = seed;
+        self
+    }
+
+    /// With a control period.
+    pub fn with_control_period(mut self, period: Duration) -> Self {
+        self.control_period = period;
+        self
+    }
+
+    /// Checks every part.
+    ///
+    /// # Errors
+    /// The first part or field that is out of range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.protocol.validate().map_err(ConfigError::Protocol)?;
+        self.body.limits()?;
+        if self.body.kind() != self.protocol.body {
+            return Err(ConfigError::Field("body (differs from the protocol's)"));
+        }
+        self.filter.validate().map_err(ConfigError::Filter)?;
+        let mut avoider = self.avoider;
+        avoider.robot_radius = self.radius_m;
+        Avoider::new_checked(avoider).map_err(|e| ConfigError::Avoider(e.field))?;
+        let positive = |v: f32| v.is_finite() && v > 0.0;
+        if !positive(self.radius_m) || self.radius_m > 5.0 {
+            return Err(ConfigError::Field("radius_m"));
+        }
+        if !self
+            .teammate_radius_m
+            .iter()
+            .all(|&r| positive(r) && r <= 5.0)
+        {
+            return Err(ConfigError::Field("teammate_radius_m"));
+        }
+        if let Some(q) = self.fixed_validity
+            && !(q > 0.0 && q < 1.0)
+        {
+            return Err(ConfigError::Field("fixed_validity"));
+        }
+        if self.control_period.micros() <= 0 || self.control_period > self.protocol.settle {
+            // The owner must be able to stop and broadcast inside its settle time.
+            return Err(ConfigError::Field(
+                "control_period (must be positive and at most the slot's settle time)",
+            ));
+        }
+        if self.heartbeat_max_age.micros() <= 0 {
+            return Err(ConfigError::Field("heartbeat_max_age"));
+        }
+        let p = &self.passage;
+        if !(positive(p.lookahead_m)
+            && p.clearance_m.is_finite()
+            && p.clearance_m >= 0.0
+            && positive(p.scale_m)
+            && p.past_m.is_finite())
+        {
+            return Err(ConfigError::Field("passage"));
+        }
+        if let Localization::Filter {
+            start: Some((pose, sxy, st)),
+        } = self.localization
+            && !(pose.is_finite() && sxy.is_finite() && sxy >= 0.0 && st.is_finite() && st >= 0.0)
+        {
+            return Err(ConfigError::Field("localization start"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,262 @@
+//! The team's mission behaviour of the paper's corridor run (Section 4.2): when an independent
+//! robot's laser shows a passage too narrow for the formation ahead, the team switches to single
+//! file; when the last robot is through, it tells the team, and the formation is restored.
+//!
+//! Rules, so that every robot reaches the same decision from the frames it has:
+//!
+//! - **Detection**: an independent robot with a scan looks `lookahead_m` ahead along the
+//!   direction of travel for a free width below the formation's width across that direction
+//!   plus `clearance_m`; on finding one it broadcasts [`EventKind::NarrowPassageAhead`].
+//! - **Commands** come from one robot only, the *mission leader*: the live independent robot
+//!   with the lowest id (by the heartbeats heard). It switches the team to `PassagePolicy::shape`
+//!   on the first report of a passage, and remembers the formation to restore.
+//! - **Cleared**: a robot is through when it is `past_m` beyond the passage's centre along the
+//!   direction of travel. A robot that is through and knows every live teammate to be through
+//!   (their heartbeats) broadcasts [`EventKind::PassageCleared`] once; the leader, on hearing it
+//!   (or finding it so itself), restores the formation.
+
+use super::config::ControllerConfig;
+use crate::avoidance::perception::detect_narrow_passage;
+use crate::config::MAX_ROBOTS;
+use crate::formation::{Formation, Protocol, Route};
+use crate::geometry::{Pose, Vec2};
+use crate::sensors::RangeScan;
+use crate::time::Instant;
+use protocol::{Coord, EventKind, Length, Message, RobotId, Role, Shape, Slot, TeamEvent};
+
+/// What a step of the mission asks for.
+#[derive(Debug, Clone, Default)]
+pub struct MissionOutput {
+    /// Team events to broadcast.
+    pub send: heapless::Vec<Message, 2>,
+    /// This robot reported a passage ahead.
+    pub passage_ahead: bool,
+    /// This robot reported the passage cleared.
+    pub passage_cleared: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Passage {
+    centre: Vec2,
+    /// Unit vector of the direction of travel through it.
+    direction: Vec2,
+    cleared_sent: bool,
+}
+
+/// A teammate as the mission sees it: id, position, role.
+pub type LiveTeammate = (RobotId, Vec2, Role);
+
+/// The corridor state of one robot.
+#[derive(Debug, Clone)]
+pub struct Mission {
+    route: Option<Route>,
+    passage: Option<Passage>,
+    /// The leader's memory of the formation to restore: shape, scale, heading, members.
+    restore: Option<(Shape, f32, f32, usize)>,
+    /// The last passage cleared: detections near it are the same passage seen again.
+    last_cleared: Option<Vec2>,
+}
+
+impl Default for Mission {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Mission {
+    /// No route, no passage.
+    pub const fn new() -> Self {
+        Self {
+            route: None,
+            passage: None,
+            restore: None,
+            last_cleared: None,
+        }
+    }
+
+    /// The route the team travels (for the direction of travel).
+    pub fn set_route(&mut self, route: Route) {
+        self.route = Some(route);
+    }
+
+    /// Whether a passage is being passed.
+    pub fn in_passage(&self) -> bool {
+        self.passage.is_some()
+    }
+
+    /// The direction of travel at `p`: along the route's nearest segment, else the formation's
+    /// heading.
+    fn direction(&self, p: Vec2, protocol: &Protocol) -> Vec2 {
+        if let Some(route) = &self.route {
+            let w = route.waypoints();
+            let mut best = (f32::INFINITY, None);
+            for pair in w.windows(2) {
+                let (a, b) = (pair[0], pair[1]);
+                let ab = b - a;
+                let len2 = ab.norm_squared();
+                if len2 <= 0.0 {
+                    continue;
+                }
+                let t = ((p - a).dot(&ab) / len2).clamp(0.0, 1.0);
+                let d = (a + ab * t - p).norm_squared();
+                if d < best.0 {
+                    best = (d, Some(ab / libm::sqrtf(len2)));
+                }
+            }
+            if let Some(dir) = best.1 {
+                return dir;
+            }
+        }
+        let heading = protocol.formation().map_or(0.0, |(_, h)| h);
+        let (s, c) = crate::avoidance::sin_cos(heading);
+        Vec2::new(c, s)
+    }
+
+    /// The formation in force's width across `direction`, metres.
+    fn width_across(protocol: &Protocol, direction: Vec2) -> f32 {
+        let Some((formation, heading)) = protocol.formation() else {
+            return 0.0;
+        };
+        let normal = Vec2::new(-direction.y, direction.x);
+        let mut offsets = [Vec2::zeros(); MAX_ROBOTS];
+        let n = formation.world_offsets(heading, &mut offsets);
+        let (lo, hi) =
+            offsets[..n]
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), f| {
+                    let s = f.dot(&normal);
+                    (lo.min(s), hi.max(s))
+                });
+        if n == 0 { 0.0 } else { hi - lo }
+    }
+
+    fn is_leader(me: RobotId, role: Role, live: &[LiveTeammate]) -> bool {
+        role == Role::Independent
+            && me != RobotId::UNASSIGNED
+            && live
+                .iter()
+                .all(|&(id, _, r)| r != Role::Independent || id > me)
+    }
+
+    fn note_passage(&mut self, centre: Vec2, direction: Vec2) -> bool {
+        let seen_before = self.last_cleared.is_some_and(|c| (c - centre).norm() < 3.0);
+        if self.passage.is_some() || seen_before {
+            return false;
+        }
+        self.passage = Some(Passage {
+            centre,
+            direction,
+            cleared_sent: false,
+        });
+        true
+    }
+
+    /// One step: reads the team's events, the scan, and the teammates' positions; may issue
+    /// formation commands through `protocol` and asks for events to send.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        now: Instant,
+        estimate: Pose,
+        inbox: &[(RobotId, Message)],
+        scan: Option<&RangeScan>,
+        config: &ControllerConfig,
+        protocol: &mut Protocol,
+        live: &[LiveTeammate],
+        out: &mut MissionOutput,
+    ) {
+        let me = protocol.id();
+        let role = config.protocol.role;
+        let policy = config.passage;
+        let position = estimate.position();
+        let direction = self.direction(position, protocol);
+        let slot = Slot(protocol.slot_at(now));
+        let mut cleared_heard = false;
+
+        for (_, message) in inbox {
+            if let Message::Event(TeamEvent { kind, .. }) = message {
+                match *kind {
+                    EventKind::NarrowPassageAhead { x, y, .. } => {
+                        self.note_passage(Vec2::new(x.m(), y.m()), direction);
+                    }
+                    EventKind::PassageCleared => cleared_heard = true,
+                    _ => {}
+                }
+            }
+        }
+
+        if let (true, Role::Independent, Some(scan), None) =
+            (policy.detect, role, scan, self.passage)
+            && protocol
+                .formation()
+                .is_some_and(|(f, _)| f.shape() != policy.shape)
+        {
+            let needed = Self::width_across(protocol, direction) + policy.clearance_m;
+            let heading = libm::atan2f(direction.y, direction.x);
+            if let Some(p) =
+                detect_narrow_passage(scan, estimate, heading, needed, policy.lookahead_m)
+                && self.note_passage(p.centre, direction)
+            {
+                out.passage_ahead = true;
+                if let (Ok(x), Ok(y), Ok(width)) = (
+                    Coord::from_m(p.centre.x),
+                    Coord::from_m(p.centre.y),
+                    Length::from_m(p.width),
+                ) {
+                    let _ = out.send.push(Message::Event(TeamEvent {
+                        slot,
+                        kind: EventKind::NarrowPassageAhead { x, y, width },
+                    }));
+                }
+            }
+        }
+
+        let leader = Self::is_leader(me, role, live);
+        // The leader switches to single file once, remembering what to restore.
+        if let (Some(passage), true, None) = (self.passage, leader, self.restore)
+            && let Some((formation, heading)) = protocol.formation()
+            && formation.shape() != policy.shape
+        {
+            let restore = (
+                formation.shape(),
+                formation.scale(),
+                heading,
+                formation.len(),
+            );
+            let heading_through = libm::atan2f(passage.direction.y, passage.direction.x);
+            let eps = protocol.epsilon();
+            if let Ok(file) = Formation::new(policy.shape, restore.3, policy.scale_m)
+                && protocol.command(now, &file, heading_through, eps).is_ok()
+            {
+                self.restore = Some(restore);
+            }
+        }
+
+        if let Some(passage) = self.passage.as_mut() {
+            let through = |p: Vec2| (p - passage.centre).dot(&passage.direction) > policy.past_m;
+            let all_through = through(position) && live.iter().all(|&(_, p, _)| through(p));
+            if all_through && !passage.cleared_sent {
+                passage.cleared_sent = true;
+                out.passage_cleared = true;
+                let _ = out.send.push(Message::Event(TeamEvent {
+                    slot,
+                    kind: EventKind::PassageCleared,
+                }));
+                cleared_heard = true;
+            }
+        }
+        if cleared_heard {
+            if let Some(p) = self.passage.take() {
+                self.last_cleared = Some(p.centre);
+            }
+            if let (true, Some((shape, scale, heading, members))) = (leader, self.restore)
+                && let Ok(f) = Formation::new(shape, members, scale)
+                && protocol
+                    .command(now, &f, heading, protocol.epsilon())
+                    .is_ok()
+            {
+                self.restore = None;
+            }
+        }
+    }
+}

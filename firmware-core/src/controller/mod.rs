@@ -1,0 +1,628 @@
+//! The Controller: one robot's firmware, sans-IO. `step(now, &inputs) -> outputs`, and when to be
+//! called next (smoltcp's `poll`/`poll_at`).
+//!
+//! One step, in order:
+//!
+//! 1. **Predict** the particle filter from the step's odometry (eq. 2).
+//! 2. **Receive**: every radio payload is split into frames at the COBS delimiters, verified by
+//!    the [`protocol::Link`] (CRC, MAC, replay window) and dispatched: pose broadcasts become the
+//!    sender's [`TeammateBelief`] (eq. 4) and go to the formation protocol, heartbeats make the
+//!    sender a moving obstacle, team events drive the corridor behaviour ([`mission`]).
+//! 3. **Update** the filter on each sighting this robot uses (eq. 3, eq. 4), resample if the
+//!    effective sample size is low, and read the estimate and the validity q (Definition 1).
+//! 4. **Formation**: the [`Protocol`] says whose slot it is, whether to hold still, where to go
+//!    (eq. 10 through the operator of Definition 2) and what to send.
+//! 5. **Avoid**: the map's obstacles, the range scan's and the teammates' (from heartbeats) feed
+//!    the limit-cycle [`Avoider`] (Section 2.3), which turns the target into a velocity.
+//! 6. **Command** the body within its limits ([`BodyController`]), and **encode** the messages.
+//!
+//! Nothing here reads a clock, a device or a random source: the caller passes time and readings
+//! in, and the core's PRNG is seeded from the configuration.
+
+pub mod config;
+pub mod mission;
+
+use crate::avoidance::perception::extract_obstacles;
+use crate::avoidance::{Avoider, Obstacle, Obstacles, Steer};
+use crate::config::{MAX_FRAMES_PER_STEP, MAX_ROBOTS};
+use crate::formation::{Formation, Observation, Protocol, Route};
+use crate::geometry::{Pose, Vec2};
+use crate::localization::{ParticleFilter, TeammateBelief, quantize_covariance};
+use crate::motion::{BodyCommand, BodyController, Demand};
+use crate::rng::Rng;
+use crate::sensors::{MarkerKind, OdometryDelta, RangeScan, Sighting};
+use crate::time::{Duration, Instant};
+use protocol::{
+    FrameAccumulator, Heartbeat, Link, MAX_FRAME_LEN, Message, PoseUncertainty, RADIO_PAYLOAD_LEN,
+    RobotId, Role, RxStats, Shape,
+};
+
+pub use config::{BodySpec, ConfigError, ControllerConfig, Localization, PassagePolicy, Sees};
+use mission::Mission;
+
+/// Frames one step may send: the protocol's and the mission's.
+pub const MAX_TX_PER_STEP: usize = crate::formation::MAX_SEND + 2;
+
+/// At most this many frames per slot: a robot that reboots starts its sequence numbers at
+/// `slot × SEQ_PER_SLOT` of the slot it first sends in, above any it used before.
+pub const SEQ_PER_SLOT: u32 = 32;
+
+/// One radio payload: up to 32 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RadioPayload {
+    len: u8,
+    bytes: [u8; RADIO_PAYLOAD_LEN],
+}
+
+impl RadioPayload {
+    /// An empty payload.
+    pub const EMPTY: Self = Self {
+        len: 0,
+        bytes: [0; RADIO_PAYLOAD_LEN],
+    };
+
+    /// A payload holding `bytes`, or `None` if they do not fit 32 bytes.
+    pub fn new(bytes: &[u8]) -> Option<Self> {
+        let mut p = Self::EMPTY;
+        p.bytes.get_mut(..bytes.len())?.copy_from_slice(bytes);
+        p.len = bytes.len() as u8;
+        Some(p)
+    }
+
+    /// The bytes.
+    pub fn as_bytes(&self) -> &[u8] {
+        self.bytes.get(..self.len as usize).unwrap_or(&[])
+    }
+}
+
+/// What the devices delivered since the previous step. `None` means "no reading": the device
+/// failed or had nothing new; the Controller carries on without it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Inputs<'a> {
+    /// Motion since the previous step.
+    pub odometry: Option<OdometryDelta>,
+    /// A new camera frame's sightings (possibly none seen).
+    pub sightings: Option<&'a [Sighting]>,
+    /// A new range scan.
+    pub scan: Option<&'a RangeScan>,
+    /// Radio payloads received.
+    pub frames: &'a [RadioPayload],
+    /// With [`Localization::External`]: the tracker's pose.
+    pub external_pose: Option<Pose>,
+}
+
+/// What happened in a step that the application may want to know.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StepEvents {
+    /// A formation switch took effect.
+    pub switched: bool,
+    /// This robot saw a narrow passage ahead and told the team.
+    pub passage_ahead: bool,
+    /// This robot was the last through the passage and told the team.
+    pub passage_cleared: bool,
+    /// The avoider cannot make progress toward the target.
+    pub stuck: bool,
+}
+
+/// What the step asks of the devices.
+#[derive(Debug, Clone)]
+pub struct Outputs {
+    /// The body command, within the body's limits.
+    pub command: BodyCommand,
+    /// Frames to transmit, in order.
+    pub transmit: heapless::Vec<RadioPayload, MAX_TX_PER_STEP>,
+    /// This robot's own slot: it holds still.
+    pub hold_still: bool,
+    /// The physical target it drives to, if it has one.
+    pub target: Option<Pose>,
+    /// Its pose estimate.
+    pub estimate: Pose,
+    /// Its landmark-recognition validity q.
+    pub validity: f32,
+    /// Its id on the radio (changes once a dependent robot's claim succeeds).
+    pub id: RobotId,
+    /// Events of this step.
+    pub events: StepEvents,
+    /// Call `step` again at the latest at this time.
+    pub next_step_at: Instant,
+}
+
+/// The Controller's own counters; the link's receive counters are in [`Controller::rx_stats`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ControllerStats {
+    /// Steps taken.
+    pub steps: u32,
+    /// Steps without odometry.
+    pub odometry_missing: u32,
+    /// Odometry readings the filter refused (non-finite or implausible).
+    pub odometry_refused: u32,
+    /// Sightings used by the filter.
+    pub sightings_used: u32,
+    /// Sightings refused (unknown teammate, out of range, misread).
+    pub sightings_refused: u32,
+    /// Frames sent.
+    pub frames_sent: u32,
+    /// Messages that could not be encoded (a value out of the wire's range).
+    pub encode_errors: u32,
+    /// Steps in which the avoider reported stuck.
+    pub stuck_steps: u32,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Teammate {
+    belief: Option<TeammateBelief>,
+    heartbeat: Option<(Heartbeat, Instant)>,
+}
+
+impl Teammate {
+    const UNKNOWN: Self = Self {
+        belief: None,
+        heartbeat: None,
+    };
+}
+
+/// What the robot does with itself when it is not in a formation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Task {
+    /// Follow the formation protocol.
+    Formation,
+    /// Drive to this goal (no formation).
+    Goal(Vec2),
+}
+
+/// One robot's firmware, with `N` particles.
+#[derive(Debug)]
+pub struct Controller<const N: usize> {
+    config: ControllerConfig,
+    link: Link<MAX_ROBOTS>,
+    protocol: Protocol,
+    filter: ParticleFilter<N>,
+    avoider: Avoider,
+    body: BodyController,
+    teammates: [Teammate; MAX_ROBOTS],
+    scan_obstacles: Obstacles,
+    obstacles: Obstacles,
+    mission: Mission,
+    task: Task,
+    last_step: Option<Instant>,
+    velocity: Vec2,
+    external: Pose,
+    holding: bool,
+    stats: ControllerStats,
+}
+
+impl<const N: usize> Controller<N> {
+    /// A robot configured by `config`, validated as a whole.
+    ///
+    /// # Errors
+    /// [`ConfigError`] for the first part that does not validate.
+    pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let limits = config.body.limits()?;
+        let mut rng = Rng::new(config.seed);
+        let nonce = rng.next_u32();
+        let protocol_config = config.protocol.with_nonce(nonce);
+        let protocol = Protocol::new(protocol_config).map_err(ConfigError::Protocol)?;
+        let mut filter = ParticleFilter::<N>::new_checked(config.filter, config.seed ^ 0x5eed_f11e)
+            .map_err(ConfigError::Filter)?;
+        let mut external = Pose::default();
+        match config.localization {
+            Localization::Filter {
+                start: Some((pose, sxy, st)),
+            } => {
+                filter
+                    .init_pose(pose, sxy, st)
+                    .map_err(|_| ConfigError::Field("localization start"))?;
+            }
+            Localization::Filter { start: None } => filter.init_uniform(),
+            Localization::External => {}
+        }
+        if let Localization::Filter {
+            start: Some((pose, _, _)),
+        } = config.localization
+        {
+            external = pose;
+        }
+        let mut params = config.avoider;
+        params.robot_radius = config.radius_m;
+        let avoider = Avoider::new_checked(params).map_err(|e| ConfigError::Avoider(e.field))?;
+        let link = Link::new(&config.key, protocol_config.id, 0);
+        Ok(Self {
+            link,
+            protocol,
+            filter,
+            avoider,
+            body: BodyController::new(limits),
+            teammates: [Teammate::UNKNOWN; MAX_ROBOTS],
+            scan_obstacles: Obstacles::new(),
+            obstacles: Obstacles::new(),
+            mission: Mission::new(),
+            task: Task::Formation,
+            last_step: None,
+            velocity: Vec2::zeros(),
+            external,
+            holding: false,
+            stats: ControllerStats::default(),
+            config,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// Counters of the Controller.
+    pub fn stats(&self) -> &ControllerStats {
+        &self.stats
+    }
+
+    /// Counters of received frames: accepted, corrupted, forged, replayed, malformed.
+    pub fn rx_stats(&self) -> &RxStats {
+        self.link.stats()
+    }
+
+    /// The formation protocol (for its counters and queries).
+    pub fn protocol(&self) -> &Protocol {
+        &self.protocol
+    }
+
+    /// The particle filter.
+    pub fn filter(&self) -> &ParticleFilter<N> {
+        &self.filter
+    }
+
+    /// The radio id this robot sends as.
+    pub fn id(&self) -> RobotId {
+        self.link.sender()
+    }
+
+    /// Starts the team in `shape` (every robot at boot, so no command needs to travel).
+    ///
+    /// # Errors
+    /// The shape does not build for `members` robots, or ε is outside (0, 2).
+    pub fn start_formation(
+        &mut self,
+        shape: Shape,
+        members: usize,
+        scale: f32,
+        heading: f32,
+        epsilon: f32,
+    ) -> Result<(), ConfigError> {
+        let formation =
+            Formation::new(shape, members, scale).map_err(|_| ConfigError::Field("formation"))?;
+        self.protocol
+            .start_in(&formation, heading, epsilon)
+            .map_err(|_| ConfigError::Field("formation"))?;
+        self.task = Task::Formation;
+        Ok(())
+    }
+
+    /// Switches the team to `formation` (this robot issues the command; the protocol repeats it
+    /// until it takes effect).
+    ///
+    /// # Errors
+    /// This robot has no id yet, or the formation cannot be sent.
+    pub fn command_formation(
+        &mut self,
+        now: Instant,
+        formation: &Formation,
+        heading: f32,
+        epsilon: f32,
+    ) -> Result<(), ConfigError> {
+        self.protocol
+            .command(now, formation, heading, epsilon)
+            .map(|_| ())
+            .map_err(|_| ConfigError::Field("formation command"))
+    }
+
+    /// Travels along `waypoints` (the formation's centre path) at `speed` m/s. Only independent
+    /// robots carry the route; dependent robots follow through the protocol.
+    ///
+    /// # Errors
+    /// No, too many or non-finite waypoints.
+    pub fn start_route(&mut self, waypoints: &[Vec2], speed: f32) -> Result<(), ConfigError> {
+        let route = Route::new(waypoints).map_err(|_| ConfigError::Field("route"))?;
+        self.mission.set_route(route.clone());
+        if self.config.protocol.role == Role::Independent {
+            self.protocol.start_route(route, speed);
+        }
+        Ok(())
+    }
+
+    /// Drives to `goal` on its own (no formation), avoiding obstacles and teammates.
+    pub fn set_goal(&mut self, goal: Vec2) {
+        self.task = Task::Goal(goal);
+    }
+
+    /// One control step.
+    pub fn step(&mut self, now: Instant, inputs: &Inputs<'_>) -> Outputs {
+        self.stats.steps = self.stats.steps.saturating_add(1);
+        let dt = self
+            .last_step
+            .map_or(self.config.control_period, |t| now - t)
+            .clamp(Duration::ZERO, Duration::from_secs(1));
+        self.last_step = Some(now);
+
+        self.predict(inputs, dt);
+        let mut inbox: heapless::Vec<(RobotId, Message), MAX_FRAMES_PER_STEP> =
+            heapless::Vec::new();
+        self.receive(now, inputs.frames, &mut inbox);
+        let (estimate, validity, uncertainty) = self.localize(now, inputs);
+
+        let observation = Observation {
+            estimate,
+            validity,
+            velocity: self.velocity,
+            uncertainty,
+        };
+        let mut mission_out = mission::MissionOutput::default();
+        if let Some(scan) = inputs.scan {
+            self.scan_obstacles.clear();
+            let _ = extract_obstacles(
+                scan,
+                estimate,
+                &self.config.extract,
+                &mut self.scan_obstacles,
+            );
+        }
+        let live = self.live_teammates();
+        self.mission.step(
+            now,
+            estimate,
+            &inbox,
+            inputs.scan,
+            &self.config,
+            &mut self.protocol,
+            &live,
+            &mut mission_out,
+        );
+        let out = self.protocol.step(now, &observation, &inbox);
+        if out.id != self.link.sender() {
+            self.link.set_sender(out.id);
+        }
+        // A robot that rebooted must not reuse sequence numbers its teammates have seen.
+        self.link.raise_seq(out.slot.0.saturating_mul(SEQ_PER_SLOT));
+
+        let (target, hold_still) = match self.task {
+            Task::Formation => (out.target, out.hold_still),
+            Task::Goal(g) => (Some(Pose::new(g.x, g.y, estimate.theta)), false),
+        };
+        let mut events = StepEvents {
+            switched: out.switched,
+            passage_ahead: mission_out.passage_ahead,
+            passage_cleared: mission_out.passage_cleared,
+            stuck: false,
+        };
+        let demand = self.demand(now, estimate, target, hold_still, &mut events);
+        let command = self.body.command(estimate, demand, dt);
+
+        let mut transmit = heapless::Vec::new();
+        for message in out.send.iter().chain(mission_out.send.iter()) {
+            let mut wire = [0u8; MAX_FRAME_LEN];
+            match self.link.encode(message, &mut wire) {
+                Ok(frame) => {
+                    if let Some(p) = RadioPayload::new(frame)
+                        && transmit.push(p).is_ok()
+                    {
+                        self.stats.frames_sent = self.stats.frames_sent.saturating_add(1);
+                    }
+                }
+                Err(_) => self.stats.encode_errors = self.stats.encode_errors.saturating_add(1),
+            }
+        }
+        let next = now + self.config.control_period;
+        Outputs {
+            command,
+            transmit,
+            hold_still,
+            target,
+            estimate,
+            validity,
+            id: out.id,
+            events,
+            next_step_at: if out.poll_at < next && out.poll_at > now {
+                out.poll_at
+            } else {
+                next
+            },
+        }
+    }
+
+    fn predict(&mut self, inputs: &Inputs<'_>, dt: Duration) {
+        let Some(odometry) = inputs.odometry else {
+            self.stats.odometry_missing = self.stats.odometry_missing.saturating_add(1);
+            return;
+        };
+        if !odometry.is_finite() {
+            self.stats.odometry_refused = self.stats.odometry_refused.saturating_add(1);
+            return;
+        }
+        let theta = match self.config.localization {
+            Localization::External => self.external.theta,
+            Localization::Filter { .. } => {
+                if self.filter.predict(&odometry).is_err() {
+                    self.stats.odometry_refused = self.stats.odometry_refused.saturating_add(1);
+                }
+                self.filter.estimate().pose.theta
+            }
+        };
+        let secs = dt.secs_f32();
+        if secs > 0.0 {
+            let (s, c) = crate::avoidance::sin_cos(theta);
+            let v = Vec2::new(
+                c * odometry.dx - s * odometry.dy,
+                s * odometry.dx + c * odometry.dy,
+            ) / secs;
+            if v.x.is_finite() && v.y.is_finite() {
+                self.velocity = v;
+            }
+        }
+    }
+
+    fn receive(
+        &mut self,
+        now: Instant,
+        payloads: &[RadioPayload],
+        inbox: &mut heapless::Vec<(RobotId, Message), MAX_FRAMES_PER_STEP>,
+    ) {
+        let mut accumulator = FrameAccumulator::<MAX_FRAME_LEN>::new();
+        for payload in payloads {
+            // A payload may hold several frames and is padded with delimiters (0x00).
+            let mut rest = payload.as_bytes();
+            accumulator.reset();
+            loop {
+                let (frame, remaining) = match accumulator.feed(rest) {
+                    protocol::Feed::Consumed => break,
+                    protocol::Feed::Overflow { remaining } => (None, remaining),
+                    protocol::Feed::Frame { frame, remaining } => {
+                        (Some(self.link.accept(frame)), remaining)
+                    }
+                };
+                rest = remaining;
+                let Some(Ok(frame)) = frame else { continue };
+                self.absorb(now, frame.sender, &frame.message);
+                let _ = inbox.push((frame.sender, frame.message));
+            }
+            // A payload without a final delimiter still ends its frame.
+            if let protocol::Feed::Frame { frame, .. } = accumulator.feed(&[0])
+                && let Ok(frame) = self.link.accept(frame)
+            {
+                self.absorb(now, frame.sender, &frame.message);
+                let _ = inbox.push((frame.sender, frame.message));
+            }
+        }
+    }
+
+    fn absorb(&mut self, now: Instant, sender: RobotId, message: &Message) {
+        let Some(mate) = self.teammates.get_mut(sender.index()) else {
+            return;
+        };
+        match message {
+            Message::Pose(pose) => mate.belief = Some(TeammateBelief::from_broadcast(pose, now)),
+            Message::Heartbeat(hb) => mate.heartbeat = Some((*hb, now)),
+            _ => {}
+        }
+    }
+
+    fn localize(&mut self, now: Instant, inputs: &Inputs<'_>) -> (Pose, f32, PoseUncertainty) {
+        let fixed = self.config.fixed_validity;
+        if self.config.localization == Localization::External {
+            if let Some(p) = inputs.external_pose.filter(Pose::is_finite) {
+                self.external = p;
+            }
+            // A tracker's fix is as good as the paper's simulations assume.
+            let u = PoseUncertainty::from_covariance(1e-4, 0.0, 1e-4)
+                .unwrap_or(PoseUncertainty::UNKNOWN);
+            return (self.external, fixed.unwrap_or(0.9), u);
+        }
+        if let Some(sightings) = inputs.sightings {
+            let sees = self.config.sees;
+            for s in sightings {
+                let wanted = match s.kind {
+                    MarkerKind::Landmark => sees.landmarks,
+                    MarkerKind::SequencedColour => sees.sequenced_colour,
+                    MarkerKind::SingleColour => sees.single_colour,
+                };
+                if !wanted {
+                    continue;
+                }
+                let teammates = &self.teammates;
+                let belief = |id: RobotId| teammates.get(id.index()).and_then(|t| t.belief);
+                match self.filter.update(s, &self.config.map, belief, now) {
+                    Ok(_) => {
+                        self.stats.sightings_used = self.stats.sightings_used.saturating_add(1)
+                    }
+                    Err(_) => {
+                        self.stats.sightings_refused =
+                            self.stats.sightings_refused.saturating_add(1)
+                    }
+                }
+            }
+            self.filter.resample_if_needed();
+        }
+        let summary = self.filter.summary(now);
+        let q = fixed.unwrap_or(summary.validity.q());
+        (summary.pose, q, quantize_covariance(&summary.covariance))
+    }
+
+    /// The live teammates: id, position and role from heartbeats not older than the limit.
+    fn live_teammates(&self) -> heapless::Vec<mission::LiveTeammate, MAX_ROBOTS> {
+        let mut out = heapless::Vec::new();
+        let now = self.last_step.unwrap_or(Instant::ZERO);
+        for (i, t) in self.teammates.iter().enumerate() {
+            if let Some((hb, at)) = t.heartbeat
+                && now - at <= self.config.heartbeat_max_age
+                && i != self.link.sender().index()
+            {
+                let _ = out.push((RobotId(i as u8), Vec2::new(hb.x.m(), hb.y.m()), hb.role));
+            }
+        }
+        out
+    }
+
+    fn demand(
+        &mut self,
+        now: Instant,
+        estimate: Pose,
+        target: Option<Pose>,
+        hold_still: bool,
+        events: &mut StepEvents,
+    ) -> Demand {
+        let Some(target) = target.filter(|t| t.is_finite() && !hold_still) else {
+            self.holding = true;
+            return Demand::HoldStill;
+        };
+        if self.holding {
+            // The time held still in the own slot is not a lack of progress.
+            self.avoider.reset();
+            self.holding = false;
+        }
+        self.build_obstacles(now, estimate.position());
+        match self.avoider.steer(
+            now,
+            estimate,
+            self.velocity,
+            target.position(),
+            &self.obstacles,
+        ) {
+            Steer::Arrived => Demand::Pose(target),
+            Steer::Stuck(_) => {
+                events.stuck = true;
+                self.stats.stuck_steps = self.stats.stuck_steps.saturating_add(1);
+                Demand::HoldStill
+            }
+            Steer::Invalid => Demand::HoldStill,
+            steer => Demand::Velocity {
+                velocity: steer.velocity(),
+                heading: None,
+            },
+        }
+    }
+
+    fn build_obstacles(&mut self, now: Instant, me: Vec2) {
+        self.obstacles.clear();
+        for o in self
+            .config
+            .map_obstacles
+            .iter()
+            .chain(self.scan_obstacles.as_slice())
+        {
+            let _ = self.obstacles.push_nearest(*o, me);
+        }
+        let own = self.link.sender();
+        for (i, t) in self.teammates.iter().enumerate() {
+            let Some((hb, at)) = t.heartbeat else {
+                continue;
+            };
+            let age = now - at;
+            if i == own.index() || age > self.config.heartbeat_max_age {
+                continue;
+            }
+            let radius = self.config.teammate_radius_m[hb.body as usize];
+            if let Ok(o) = Obstacle::from_heartbeat(RobotId(i as u8), &hb, radius, age) {
+                let _ = self.obstacles.push_nearest(o, me);
+            }
+        }
+    }
+}
