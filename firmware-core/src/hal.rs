@@ -182,6 +182,12 @@ where
     /// One control step at `now`. Returns the Controller's outputs (call again by
     /// `next_step_at`).
     pub fn poll(&mut self, now: Instant) -> Outputs {
+        self.poll_tracked(now, None)
+    }
+
+    /// [`Runner::poll`] for a robot whose pose comes from an external tracker (motion capture,
+    /// UWB: [`crate::controller::Localization::External`]): `pose` is the tracker's reading.
+    pub fn poll_tracked(&mut self, now: Instant, pose: Option<crate::geometry::Pose>) -> Outputs {
         let count = |c: &mut u32| *c = c.saturating_add(1);
         let odometry = match self.odometer.read() {
             Ok(d) => Some(d),
@@ -225,7 +231,7 @@ where
             sightings: fresh_camera.then_some(self.sightings.as_slice()),
             scan: fresh_scan.then_some(&self.scan),
             frames: &self.frames,
-            external_pose: None,
+            external_pose: pose,
         };
         let out = self.controller.step(now, &inputs);
         if self.drive.command(&out.command).is_err() {

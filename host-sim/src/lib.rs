@@ -2,5 +2,8 @@
 //! modules, and the integration tests call them directly.
 
 pub mod mrclam;
+pub mod plot;
+pub mod run;
 pub mod scenario;
+pub mod sim;
 pub mod world;

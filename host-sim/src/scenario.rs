@@ -99,7 +99,7 @@ impl Default for ProtocolSpec {
     fn default() -> Self {
         Self {
             epsilon: 0.25,
-            slot_s: 0.2,
+            slot_s: 0.5,
             silence_slots: 8,
         }
     }
@@ -214,9 +214,42 @@ pub struct RobotSpec {
     /// The robot knows its start pose (to this standard deviation, metres) or not at all.
     #[serde(default = "default_start_sigma")]
     pub start_sigma_m: f64,
-    /// Perfect localization (the paper's formation simulations): the filter is bypassed.
+    /// Where the robot's pose estimate comes from.
     #[serde(default)]
-    pub oracle_localization: bool,
+    pub localization: LocalizationSpec,
+    /// Waypoints the robot drives through alone before the formation starts (the corridor run's
+    /// independent robots walking from A and B to D).
+    #[serde(default)]
+    pub approach: Vec<Point>,
+    /// Travel speed along the formation's route (independent robots), m/s.
+    #[serde(default = "default_route_speed")]
+    pub route_speed: f64,
+}
+
+fn default_route_speed() -> f64 {
+    0.15
+}
+
+/// Where a robot's pose estimate comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum LocalizationSpec {
+    /// The particle filter of Section 2.2, on the robot's own sensors.
+    #[default]
+    Filter,
+    /// An external tracker (motion capture): the true pose with Gaussian noise and a
+    /// multiplicative bias about the origin, a model of the paper's Aibo, whose estimates were
+    /// "always bigger than real ones" (the distance from the origin only: an error of this form
+    /// is what the operator of Definition 2 can correct). The paper's formation simulations
+    /// assume a perfect tracker.
+    Tracker {
+        /// Position noise, metres.
+        #[serde(default)]
+        noise_m: f64,
+        /// The estimate's distance from the origin is (1 + bias) times the truth.
+        #[serde(default)]
+        bias: f64,
+    },
 }
 
 fn one() -> usize {
@@ -291,6 +324,8 @@ pub enum Trigger {
     NarrowPassage,
     /// When the last robot reports the passage cleared.
     PassageCleared,
+    /// When every robot has finished its `approach` waypoints.
+    Assembled,
 }
 
 /// One formation of the sequence.
@@ -392,13 +427,26 @@ pub enum FaultKind {
 }
 
 /// When a run may stop before its duration.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct StopSpec {
     /// Stop once the last formation of the sequence has converged.
     pub on_converged: bool,
     /// Stop once the team has reached the last waypoint (or every robot its goal).
     pub on_goal: bool,
+    /// The formation counts as converged when every pair of robots agrees on the formation's
+    /// centre (x̄_i - f_i, the paper's Definition 3) to within this, metres.
+    pub converged_m: f64,
+}
+
+impl Default for StopSpec {
+    fn default() -> Self {
+        Self {
+            on_converged: false,
+            on_goal: false,
+            converged_m: 0.1,
+        }
+    }
 }
 
 fn default_scale_check(s: &Scenario) -> anyhow::Result<()> {

@@ -9,7 +9,9 @@ use crate::config::MAX_OBSTACLES;
 use crate::formation::{ConfigError as ProtocolConfigError, ProtocolConfig};
 use crate::geometry::Pose;
 use crate::localization::{ConfigError as FilterConfigError, FilterConfig, LandmarkMap};
-use crate::motion::{BodyLimits, LeggedLimits, LeggedSpec, WheeledLimits, WheeledSpec};
+use crate::motion::{
+    BodyController, BodyLimits, Gains, LeggedLimits, LeggedSpec, WheeledLimits, WheeledSpec,
+};
 
 /// A body as specified; [`BodySpec::limits`] validates it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -172,6 +174,9 @@ pub struct ControllerConfig {
     pub fixed_validity: Option<f32>,
     /// The avoider's parameters (its `robot_radius` is set from `radius_m`).
     pub avoider: AvoiderParams,
+    /// The body controller's gains. Its position tolerance is the formation's deadband: a robot
+    /// within it of its target does not move, so the team agrees to about tolerance / ε.
+    pub motion: Gains,
     /// Range-scan obstacle extraction.
     pub extract: ExtractParams,
     /// Static obstacles the robot knows of in advance.
@@ -209,6 +214,10 @@ impl ControllerConfig {
             },
             fixed_validity: None,
             avoider: AvoiderParams::default(),
+            motion: Gains {
+                position_tolerance: 0.01,
+                ..Gains::default()
+            },
             extract: ExtractParams::default(),
             map_obstacles: heapless::Vec::new(),
             passage: PassagePolicy::DEFAULT,
@@ -276,6 +285,10 @@ impl ControllerConfig {
         let mut avoider = self.avoider;
         avoider.robot_radius = self.radius_m;
         Avoider::new_checked(avoider).map_err(|e| ConfigError::Avoider(e.field))?;
+        let limits = self.body.limits()?;
+        BodyController::new(limits)
+            .with_gains(self.motion)
+            .map_err(|e| ConfigError::Field(e.field))?;
         let positive = |v: f32| v.is_finite() && v > 0.0;
         if !positive(self.radius_m) || self.radius_m > 5.0 {
             return Err(ConfigError::Field("radius_m"));

@@ -232,7 +232,9 @@ impl<const N: usize> Controller<N> {
             protocol,
             filter,
             avoider,
-            body: BodyController::new(limits),
+            body: BodyController::new(limits)
+                .with_gains(config.motion)
+                .map_err(|e| ConfigError::Field(e.field))?,
             teammates: [Teammate::UNKNOWN; MAX_ROBOTS],
             scan_obstacles: Obstacles::new(),
             obstacles: Obstacles::new(),
@@ -333,6 +335,11 @@ impl<const N: usize> Controller<N> {
     /// Drives to `goal` on its own (no formation), avoiding obstacles and teammates.
     pub fn set_goal(&mut self, goal: Vec2) {
         self.task = Task::Goal(goal);
+    }
+
+    /// Back to the formation protocol after [`Controller::set_goal`].
+    pub fn clear_goal(&mut self) {
+        self.task = Task::Formation;
     }
 
     /// One control step.

@@ -3,8 +3,6 @@
 
 use std::collections::VecDeque;
 
-use hal_mock::world::RadioPort;
-
 use super::World;
 use super::noise::Noise;
 
@@ -74,29 +72,27 @@ impl Receiver {
 }
 
 impl World {
-    /// Moves every frame sent this step from the senders' outboxes toward every teammate in
-    /// range, through the channel; delivers frames whose latency has passed. `team[i]` is robot
-    /// i's team; dead robots neither send nor receive. Deterministic: senders in index order.
-    pub fn exchange_frames(
+    /// Carries the frames sent this step, `(sender, frame)` in sender order, toward every
+    /// teammate in range through the channel, and returns the frames due for delivery now as
+    /// `(receiver, frame)`, including earlier frames whose latency has passed. `team[i]` is
+    /// robot i's team; dead robots neither send nor receive. Deterministic.
+    pub fn carry_frames(
         &self,
-        ports: &mut [RadioPort],
+        sent: Vec<(usize, Vec<u8>)>,
         receivers: &mut [Receiver],
         team: &[usize],
         spec: &RadioSpec,
-    ) {
-        let mut sent: Vec<(usize, Vec<u8>)> = Vec::new();
-        for (i, port) in ports.iter_mut().enumerate() {
-            let frames = std::mem::take(&mut port.outbox);
-            if self.bodies[i].alive {
-                sent.extend(frames.into_iter().map(|f| (i, f)));
-            }
-        }
+    ) -> Vec<(usize, Vec<u8>)> {
+        let mut near = Vec::new();
         for (from, frame) in sent {
+            if !self.bodies[from].alive {
+                continue;
+            }
             let origin = self.bodies[from].position;
-            let mut near = Vec::new();
+            near.clear();
             self.grid.near(origin, spec.range, |j| near.push(j));
             near.sort_unstable();
-            for j in near {
+            for &j in &near {
                 if j == from || team[j] != team[from] || !self.bodies[j].alive {
                     continue;
                 }
@@ -111,17 +107,19 @@ impl World {
                 }
             }
         }
-        for (port, rx) in ports.iter_mut().zip(receivers.iter_mut()) {
+        let mut due = Vec::new();
+        for (j, rx) in receivers.iter_mut().enumerate() {
             let mut waiting = VecDeque::new();
             while let Some((left, frame)) = rx.in_flight.pop_front() {
                 if left == 0 {
-                    port.inbox.push_back(frame);
                     rx.delivered += 1;
+                    due.push((j, frame));
                 } else {
                     waiting.push_back((left - 1, frame));
                 }
             }
             rx.in_flight = waiting;
         }
+        due
     }
 }

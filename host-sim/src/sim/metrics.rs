@@ -1,0 +1,237 @@
+//! What a run measures: the formation error in the paper's sense and physically, the paper's
+//! performance function F, trajectories, events, collisions.
+
+use serde::Serialize;
+
+use super::{Simulation, factor};
+use crate::scenario::{Mode, ShapeSpec};
+use crate::with_runner;
+use firmware_core::geometry::Vec2;
+use protocol::Shape;
+
+/// One instant of a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Sample {
+    /// Time, seconds.
+    pub t: f64,
+    /// The largest disagreement between two robots on the formation's centre in the paper's
+    /// sense (x̄_i - f_i, from each robot's own estimate through its own factor), metres.
+    pub error_bar: Option<f64>,
+    /// The same from the robots' true positions (x_i - f_i): what an observer sees, metres.
+    pub error_true: Option<f64>,
+    /// The paper's performance function F for a four-robot diamond, degrees.
+    pub f_deg: Option<f64>,
+    /// The team has reached its last waypoint (or every robot its goal).
+    #[serde(skip)]
+    pub at_goal: bool,
+    /// (robot, true x, true y, θ, estimated x, estimated y), when trajectories are recorded.
+    #[serde(skip)]
+    pub poses: Vec<(usize, f64, f64, f64, f64, f64)>,
+}
+
+/// Largest pairwise distance of a set of points (exact below 200 points, else twice the
+/// largest distance to the centroid, an upper bound).
+fn spread(points: &[Vec2]) -> f64 {
+    if points.len() < 2 {
+        return 0.0;
+    }
+    if points.len() <= 200 {
+        let mut d: f64 = 0.0;
+        for (i, a) in points.iter().enumerate() {
+            for b in &points[i + 1..] {
+                d = d.max((a - b).norm() as f64);
+            }
+        }
+        d
+    } else {
+        let c = points.iter().fold(Vec2::zeros(), |s, p| s + p) / points.len() as f32;
+        2.0 * points
+            .iter()
+            .map(|p| (p - c).norm() as f64)
+            .fold(0.0, f64::max)
+    }
+}
+
+impl Sample {
+    /// Measures `sim` now.
+    pub fn take(sim: &Simulation, t: f64) -> Self {
+        let leader = sim.leader();
+        let formation = leader.and_then(|l| {
+            with_runner!(&sim.robots[l].runner, r => r.controller.protocol().formation().map(|(f, h)| (f.clone(), h)))
+        });
+        let mut z_bar = Vec::new();
+        let mut z_true = Vec::new();
+        let mut by_place: Vec<Option<Vec2>> = Vec::new();
+        if let Some((f, heading)) = &formation {
+            let mut offsets = vec![Vec2::zeros(); f.len()];
+            f.world_offsets(*heading, &mut offsets);
+            by_place = vec![None; f.len()];
+            for robot in sim
+                .robots
+                .iter()
+                .filter(|r| r.team == 0 && sim.alive(r.index))
+            {
+                let (id, place) = with_runner!(&robot.runner, r => {
+                    let id = r.controller.id();
+                    (id, r.controller.protocol().place_of(id))
+                });
+                let (Some(place), Some(out), false) = (
+                    place,
+                    robot.last.as_ref(),
+                    id == protocol::RobotId::UNASSIGNED,
+                ) else {
+                    continue;
+                };
+                let Some(&offset) = offsets.get(place) else {
+                    continue;
+                };
+                let body = &sim.world.bodies[robot.index];
+                let x = Vec2::new(body.position.x as f32, body.position.y as f32);
+                let k = factor(robot.alpha, out.validity as f64) as f32;
+                z_bar.push(out.estimate.position() * k - offset);
+                z_true.push(x - offset);
+                by_place[place] = Some(x);
+            }
+        }
+        let diamond = formation
+            .as_ref()
+            .is_some_and(|(f, _)| f.shape() == Shape::Diamond && f.len() == 4);
+        let f_deg = match (diamond, by_place.as_slice()) {
+            (true, [Some(r1), Some(r2), Some(r3), Some(r4)]) => {
+                let slope = |a: &Vec2, b: &Vec2| ((b.y - a.y) as f64).atan2((b.x - a.x) as f64);
+                // The paper's F = arctan(dy14/dx14) + arctan(dy23/dx23), with each diagonal's angle
+                // folded into [0°, 90°] so that neither the numbering direction nor the sign of a
+                // vertical diagonal matters: F = 90° exactly when the diagonals are perpendicular.
+                let fold = |a: f64| {
+                    let a = a.to_degrees().rem_euclid(180.0);
+                    if a > 90.0 { 180.0 - a } else { a }
+                };
+                Some(fold(slope(r1, r4)) + fold(slope(r2, r3)))
+            }
+            _ => None,
+        };
+        let at_goal = match sim.scenario.mode {
+            Mode::Formation => match sim.waypoints().last() {
+                Some(goal) if !z_true.is_empty() => {
+                    let live: Vec<_> = sim
+                        .robots
+                        .iter()
+                        .filter(|r| r.team == 0 && sim.alive(r.index))
+                        .collect();
+                    let c = live.iter().fold((0.0, 0.0), |s, r| {
+                        let p = sim.world.bodies[r.index].position;
+                        (s.0 + p.x, s.1 + p.y)
+                    });
+                    let n = live.len().max(1) as f64;
+                    ((c.0 / n - goal.x as f64).hypot(c.1 / n - goal.y as f64)) < 0.5
+                }
+                _ => false,
+            },
+            Mode::Goals => sim
+                .robots
+                .iter()
+                .zip(
+                    sim.scenario
+                        .robots
+                        .iter()
+                        .flat_map(|s| std::iter::repeat_n(s, s.count)),
+                )
+                .all(|(r, spec)| {
+                    let p = sim.world.bodies[r.index].position;
+                    !sim.alive(r.index)
+                        || spec.goal.is_none_or(|g| (p.x - g.x).hypot(p.y - g.y) < 0.3)
+                }),
+        };
+        let poses = if sim.record {
+            sim.robots
+                .iter()
+                .filter_map(|r| {
+                    let b = &sim.world.bodies[r.index];
+                    let e = r.last.as_ref()?.estimate;
+                    Some((
+                        r.index,
+                        b.position.x,
+                        b.position.y,
+                        b.theta,
+                        e.x as f64,
+                        e.y as f64,
+                    ))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Self {
+            t,
+            error_bar: formation.as_ref().map(|_| spread(&z_bar)),
+            error_true: formation.as_ref().map(|_| spread(&z_true)),
+            f_deg,
+            at_goal,
+            poses,
+        }
+    }
+}
+
+/// Everything measured in a run.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Metrics {
+    /// Per control step (every 0.1 s for long runs): errors and F.
+    pub series: Vec<Sample>,
+    /// (t, robot, x, y, θ, estimated x, estimated y), every 0.1 s.
+    #[serde(skip)]
+    pub trajectories: Vec<(f64, usize, f64, f64, f64, f64, f64)>,
+    /// (t, who, what).
+    pub events: Vec<(f64, String, String)>,
+    /// (t, shape): when each formation of the sequence was commanded or taken.
+    pub formations: Vec<(f64, ShapeSpec)>,
+    /// Simulated time, seconds.
+    pub duration_s: f64,
+    /// Collisions counted by the world.
+    pub collisions: u64,
+    last_trajectory_t: Option<f64>,
+}
+
+impl Metrics {
+    /// Notes an event.
+    pub fn event(&mut self, t: f64, who: &str, what: &str) {
+        self.events.push((t, who.to_string(), what.to_string()));
+    }
+
+    /// Notes a formation of the sequence.
+    pub fn formation(&mut self, t: f64, shape: ShapeSpec) {
+        self.formations.push((t, shape));
+    }
+
+    /// Keeps a sample (its poses as trajectory rows every 0.1 s, if recording).
+    pub fn push(&mut self, mut sample: Sample, record: bool) {
+        let due = self
+            .last_trajectory_t
+            .is_none_or(|last| sample.t - last >= 0.1 - 1e-9);
+        if record && due {
+            self.last_trajectory_t = Some(sample.t);
+            for &(i, x, y, th, ex, ey) in &sample.poses {
+                self.trajectories.push((sample.t, i, x, y, th, ex, ey));
+            }
+        }
+        sample.poses.clear();
+        if record || self.series.is_empty() {
+            self.series.push(sample);
+        } else if let Some(last) = self.series.last_mut() {
+            *last = sample;
+        }
+    }
+
+    /// The first time the paper-sense error fell to `threshold` and stayed there to the end.
+    pub fn converged_at(&self, threshold: f64, from: f64) -> Option<f64> {
+        let mut since = None;
+        for s in self.series.iter().filter(|s| s.t >= from) {
+            match s.error_bar {
+                Some(e) if e <= threshold => {
+                    since.get_or_insert(s.t);
+                }
+                _ => since = None,
+            }
+        }
+        since
+    }
+}
