@@ -46,7 +46,7 @@ pub fn trajectories(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
         y1 = y1.max(y);
     };
     for r in rows {
-        grow(r.2, r.3);
+        grow(r.truth.0, r.truth.1);
     }
     for o in &sim.world.obstacles {
         let (a, b) = o.bounds();
@@ -106,8 +106,8 @@ pub fn trajectories(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
         let colour = PALETTE[robot.index % PALETTE.len()];
         let path: Vec<(f64, f64)> = rows
             .iter()
-            .filter(|r| r.1 == robot.index)
-            .map(|r| (r.2, r.3))
+            .filter(|r| r.robot == robot.index)
+            .map(|r| (r.truth.0, r.truth.1))
             .collect();
         let (Some(&start), Some(&end)) = (path.first(), path.last()) else {
             continue;

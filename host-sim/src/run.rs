@@ -63,13 +63,18 @@ pub fn write_outputs(sim: &Simulation, dir: &Path) -> anyhow::Result<()> {
     let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("trajectories.csv"))?);
     writeln!(
         csv,
-        "t_s,robot,name,x_m,y_m,theta_rad,estimate_x_m,estimate_y_m"
+        "t_s,robot,name,x_m,y_m,theta_rad,estimate_x_m,estimate_y_m,target_x_m,target_y_m,holding"
     )?;
-    for &(t, i, x, y, th, ex, ey) in &sim.metrics.trajectories {
+    for r in &sim.metrics.trajectories {
+        let (x, y, th) = r.truth;
+        let (ex, ey) = r.estimate;
+        let (tx, ty) = r.target.map_or((String::new(), String::new()), |(a, b)| {
+            (format!("{a:.4}"), format!("{b:.4}"))
+        });
         writeln!(
             csv,
-            "{t:.2},{i},{},{x:.4},{y:.4},{th:.4},{ex:.4},{ey:.4}",
-            sim.robots[i].name
+            "{:.2},{},{},{x:.4},{y:.4},{th:.4},{ex:.4},{ey:.4},{tx},{ty},{}",
+            r.t, r.robot, sim.robots[r.robot].name, r.holding as u8
         )?;
     }
     csv.flush()?;

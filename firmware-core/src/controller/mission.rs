@@ -24,6 +24,13 @@ use crate::sensors::RangeScan;
 use crate::time::Instant;
 use protocol::{Coord, EventKind, Length, Message, RobotId, Role, Shape, Slot, TeamEvent};
 
+/// Scans in a row that must show the same narrow passage before the team is told.
+const CONFIRM_SCANS: u8 = 3;
+/// Sightings of a passage within this of each other are the same passage, metres.
+const CONFIRM_RADIUS_M: f32 = 0.5;
+/// The laser must face within this of the direction of travel, radians (its field covers the way).
+const FACING_RAD: f32 = 0.6;
+
 /// What a step of the mission asks for.
 #[derive(Debug, Clone, Default)]
 pub struct MissionOutput {
@@ -55,6 +62,9 @@ pub struct Mission {
     restore: Option<(Shape, f32, f32, usize)>,
     /// The last passage cleared: detections near it are the same passage seen again.
     last_cleared: Option<Vec2>,
+    /// A passage being confirmed, and in how many scans in a row it was seen.
+    candidate: Option<Vec2>,
+    sightings: u8,
 }
 
 impl Default for Mission {
@@ -71,6 +81,8 @@ impl Mission {
             passage: None,
             restore: None,
             last_cleared: None,
+            candidate: None,
+            sightings: 0,
         }
     }
 
@@ -193,8 +205,24 @@ impl Mission {
         {
             let needed = Self::width_across(protocol, direction) + policy.clearance_m;
             let heading = libm::atan2f(direction.y, direction.x);
-            if let Some(p) =
-                detect_narrow_passage(scan, estimate, heading, needed, policy.lookahead_m)
+            // Trust a passage only when the laser looks the way the team travels, the gap is one
+            // a robot could use (narrower is a wall seen through a teammate's shadow), and
+            // several scans in a row agree.
+            let facing = crate::geometry::wrap_angle(estimate.theta - heading).abs() < FACING_RAD;
+            let seen = detect_narrow_passage(scan, estimate, heading, needed, policy.lookahead_m)
+                .filter(|p| {
+                    facing && p.width >= 2.0 * (config.radius_m + config.avoider.safety_margin)
+                });
+            self.sightings = match (seen, self.candidate) {
+                (Some(p), Some(c)) if (p.centre - c).norm() < CONFIRM_RADIUS_M => {
+                    self.sightings + 1
+                }
+                (Some(_), _) => 1,
+                (None, _) => 0,
+            };
+            self.candidate = seen.map(|p| p.centre);
+            if let Some(p) = seen
+                && self.sightings >= CONFIRM_SCANS
                 && self.note_passage(p.centre, direction)
             {
                 out.passage_ahead = true;

@@ -47,6 +47,9 @@ pub const MAX_TX_PER_STEP: usize = crate::formation::MAX_SEND + 2;
 /// `slot × SEQ_PER_SLOT` of the slot it first sends in, above any it used before.
 pub const SEQ_PER_SLOT: u32 = 32;
 
+/// How far beyond its safety circle a formation target is kept from a static obstacle, metres.
+const STATIC_COMFORT_M: f32 = 0.2;
+
 /// One radio payload: up to 32 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RadioPayload {
@@ -102,6 +105,8 @@ pub struct StepEvents {
     pub passage_cleared: bool,
     /// The avoider cannot make progress toward the target.
     pub stuck: bool,
+    /// An obstacle's limit cycle governs the motion (Section 2.3).
+    pub avoiding: bool,
 }
 
 /// What the step asks of the devices.
@@ -188,6 +193,8 @@ pub struct Controller<const N: usize> {
     velocity: Vec2,
     external: Pose,
     holding: bool,
+    route_speed: f32,
+    masked_scan: RangeScan,
     stats: ControllerStats,
 }
 
@@ -244,6 +251,8 @@ impl<const N: usize> Controller<N> {
             velocity: Vec2::zeros(),
             external,
             holding: false,
+            route_speed: 0.0,
+            masked_scan: RangeScan::new(0.0, 0.0, 0.0),
             stats: ControllerStats::default(),
             config,
         })
@@ -272,6 +281,11 @@ impl<const N: usize> Controller<N> {
     /// The particle filter.
     pub fn filter(&self) -> &ParticleFilter<N> {
         &self.filter
+    }
+
+    /// The obstacles the last step avoided: the map's, the scan's and the teammates'.
+    pub fn obstacles(&self) -> &Obstacles {
+        &self.obstacles
     }
 
     /// The radio id this robot sends as.
@@ -326,6 +340,7 @@ impl<const N: usize> Controller<N> {
     pub fn start_route(&mut self, waypoints: &[Vec2], speed: f32) -> Result<(), ConfigError> {
         let route = Route::new(waypoints).map_err(|_| ConfigError::Field("route"))?;
         self.mission.set_route(route.clone());
+        self.route_speed = speed;
         if self.config.protocol.role == Role::Independent {
             self.protocol.start_route(route, speed);
         }
@@ -364,21 +379,36 @@ impl<const N: usize> Controller<N> {
             uncertainty,
         };
         let mut mission_out = mission::MissionOutput::default();
-        if let Some(scan) = inputs.scan {
-            self.scan_obstacles.clear();
-            let _ = extract_obstacles(
-                scan,
-                estimate,
-                &self.config.extract,
-                &mut self.scan_obstacles,
-            );
-        }
         let live = self.live_teammates();
+        let scan = match inputs.scan {
+            Some(scan) => {
+                self.mask_teammates(scan, estimate, &live);
+                self.scan_obstacles.clear();
+                let _ = extract_obstacles(
+                    &self.masked_scan,
+                    estimate,
+                    &self.config.extract,
+                    &mut self.scan_obstacles,
+                );
+                Some(&self.masked_scan)
+            }
+            None => None,
+        };
+        if self.config.protocol.role == Role::Independent && self.route_speed > 0.0 {
+            // The mean of the team's centre estimates moves only by the route steps, which the
+            // independent robots alone take (updates toward each broadcaster cancel over a
+            // period): each carries members / independents of the route speed, so the team
+            // travels at the route speed.
+            let independents = 1 + live.iter().filter(|t| t.2 == Role::Independent).count();
+            let members = 1 + live.len();
+            let share = (members as f32 / independents as f32).min(4.0);
+            self.protocol.set_route_speed(self.route_speed * share);
+        }
         self.mission.step(
             now,
             estimate,
             &inbox,
-            inputs.scan,
+            scan,
             &self.config,
             &mut self.protocol,
             &live,
@@ -400,6 +430,7 @@ impl<const N: usize> Controller<N> {
             passage_ahead: mission_out.passage_ahead,
             passage_cleared: mission_out.passage_cleared,
             stuck: false,
+            avoiding: false,
         };
         let demand = self.demand(now, estimate, target, hold_still, &mut events);
         let command = self.body.command(estimate, demand, dt);
@@ -553,8 +584,9 @@ impl<const N: usize> Controller<N> {
         (summary.pose, q, quantize_covariance(&summary.covariance))
     }
 
-    /// The live teammates: id, position and role from heartbeats not older than the limit.
-    fn live_teammates(&self) -> heapless::Vec<mission::LiveTeammate, MAX_ROBOTS> {
+    /// The live teammates: id, role, and position from heartbeats not older than the limit,
+    /// moved on by the heartbeat's velocity for its age.
+    pub fn live_teammates(&self) -> heapless::Vec<mission::LiveTeammate, MAX_ROBOTS> {
         let mut out = heapless::Vec::new();
         let now = self.last_step.unwrap_or(Instant::ZERO);
         for (i, t) in self.teammates.iter().enumerate() {
@@ -562,7 +594,9 @@ impl<const N: usize> Controller<N> {
                 && now - at <= self.config.heartbeat_max_age
                 && i != self.link.sender().index()
             {
-                let _ = out.push((RobotId(i as u8), Vec2::new(hb.x.m(), hb.y.m()), hb.role));
+                let age = (now - at).secs_f32();
+                let p = Vec2::new(hb.x.m(), hb.y.m()) + Vec2::new(hb.vx.m_s(), hb.vy.m_s()) * age;
+                let _ = out.push((RobotId(i as u8), p, hb.role));
             }
         }
         out
@@ -586,6 +620,7 @@ impl<const N: usize> Controller<N> {
             self.holding = false;
         }
         self.build_obstacles(now, estimate.position());
+        let target = self.make_way(estimate.position(), target);
         match self.avoider.steer(
             now,
             estimate,
@@ -600,10 +635,75 @@ impl<const N: usize> Controller<N> {
                 Demand::HoldStill
             }
             Steer::Invalid => Demand::HoldStill,
-            steer => Demand::Velocity {
-                velocity: steer.velocity(),
-                heading: None,
-            },
+            steer => {
+                events.avoiding = matches!(steer, Steer::Avoiding { .. });
+                Demand::Velocity {
+                    velocity: steer.velocity(),
+                    heading: None,
+                }
+            }
+        }
+    }
+
+    /// A target inside an obstacle's safety circle cannot be reached: the limit cycle would carry
+    /// the robot round a teammate without end, ever farther from the formation, and a static
+    /// obstacle would stop it for good. Before a formation has converged, or where it passes
+    /// obstacles, targets do fall there; so the target is moved to the nearest point outside the
+    /// safety circle (two passes, for targets between two obstacles): the robot goes as close as
+    /// it can, and position feedback (eq. 10 from its current estimate) takes it from there.
+    fn make_way(&self, me: Vec2, target: Pose) -> Pose {
+        let mut goal = target.position();
+        for _ in 0..2 {
+            for o in self.obstacles.as_slice() {
+                let core = o.core_point(goal);
+                // Static obstacles get a comfort band as well: a target just outside the safety
+                // circle draws the straight path into the obstacle's cycle, and a robot carried
+                // round a wall's cycle would carry the formation with it (position feedback).
+                let comfort = match o.source() {
+                    crate::avoidance::ObstacleSource::Teammate(_) => 0.0,
+                    _ => STATIC_COMFORT_M,
+                };
+                let safety =
+                    o.size() + self.config.radius_m + self.config.avoider.safety_margin + comfort;
+                let away = goal - core;
+                let d = away.norm();
+                if d < safety {
+                    let dir = if d > 1e-3 {
+                        away / d
+                    } else {
+                        (me - core) / (me - core).norm().max(1e-3)
+                    };
+                    goal = core + dir * (safety + 0.01);
+                }
+            }
+        }
+        Pose::new(goal.x, goal.y, target.theta)
+    }
+
+    /// The scan without the returns that are teammates (by their heartbeats): a teammate is
+    /// avoided as a moving obstacle by its broadcast velocity, and must not narrow a passage.
+    fn mask_teammates(&mut self, scan: &RangeScan, pose: Pose, live: &[mission::LiveTeammate]) {
+        self.masked_scan.clone_from(scan);
+        if live.is_empty() {
+            return;
+        }
+        let max = scan.max_range;
+        // A teammate's position is a fraction of a second old: allow for that.
+        let reach = self.config.teammate_radius_m[0].max(self.config.teammate_radius_m[1]) + 0.3;
+        let (mut s, mut c) = crate::avoidance::sin_cos(pose.theta + scan.angle_min);
+        let (ds, dc) = crate::avoidance::sin_cos(scan.angle_increment);
+        for r in self.masked_scan.ranges.iter_mut() {
+            if r.is_finite() && *r < max {
+                let hit = pose.position() + Vec2::new(c, s) * *r;
+                if live
+                    .iter()
+                    .any(|t| (t.1 - hit).norm_squared() < reach * reach)
+                {
+                    *r = max;
+                }
+            }
+            // Rotate (c, s) by one beam.
+            (c, s) = (c * dc - s * ds, s * dc + c * ds);
         }
     }
 

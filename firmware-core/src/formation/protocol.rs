@@ -590,6 +590,19 @@ impl Protocol {
         });
     }
 
+    /// Changes the route speed of a journey under way (the Controller scales it by the team's
+    /// share of independent robots, which carry the route).
+    pub fn set_route_speed(&mut self, speed: f32) {
+        if let Some(t) = self.travel.as_mut() {
+            let speed = if speed.is_nan() {
+                0.0
+            } else {
+                speed.clamp(0.0, 8.0)
+            };
+            t.step = speed * self.cfg.slot_length.secs_f32();
+        }
+    }
+
     /// Stops travelling (the target stays where it is).
     pub fn stop_route(&mut self) {
         self.travel = None;

@@ -9,6 +9,23 @@ use crate::with_runner;
 use firmware_core::geometry::Vec2;
 use protocol::Shape;
 
+/// One robot at one instant: true pose, estimate, target.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TrajectoryRow {
+    /// Time, seconds.
+    pub t: f64,
+    /// World index.
+    pub robot: usize,
+    /// True x, y (m) and heading (rad).
+    pub truth: (f64, f64, f64),
+    /// Its estimate x, y.
+    pub estimate: (f64, f64),
+    /// Its physical target x, y, if it has one.
+    pub target: Option<(f64, f64)>,
+    /// It holds still (its own slot).
+    pub holding: bool,
+}
+
 /// One instant of a run.
 #[derive(Debug, Clone, Serialize)]
 pub struct Sample {
@@ -24,9 +41,9 @@ pub struct Sample {
     /// The team has reached its last waypoint (or every robot its goal).
     #[serde(skip)]
     pub at_goal: bool,
-    /// (robot, true x, true y, θ, estimated x, estimated y), when trajectories are recorded.
+    /// Per robot, when trajectories are recorded.
     #[serde(skip)]
-    pub poses: Vec<(usize, f64, f64, f64, f64, f64)>,
+    pub poses: Vec<TrajectoryRow>,
 }
 
 /// Largest pairwise distance of a set of points (exact below 200 points, else twice the
@@ -147,15 +164,15 @@ impl Sample {
                 .iter()
                 .filter_map(|r| {
                     let b = &sim.world.bodies[r.index];
-                    let e = r.last.as_ref()?.estimate;
-                    Some((
-                        r.index,
-                        b.position.x,
-                        b.position.y,
-                        b.theta,
-                        e.x as f64,
-                        e.y as f64,
-                    ))
+                    let out = r.last.as_ref()?;
+                    Some(TrajectoryRow {
+                        t,
+                        robot: r.index,
+                        truth: (b.position.x, b.position.y, b.theta),
+                        estimate: (out.estimate.x as f64, out.estimate.y as f64),
+                        target: out.target.map(|p| (p.x as f64, p.y as f64)),
+                        holding: out.hold_still,
+                    })
                 })
                 .collect()
         } else {
@@ -177,9 +194,9 @@ impl Sample {
 pub struct Metrics {
     /// Per control step (every 0.1 s for long runs): errors and F.
     pub series: Vec<Sample>,
-    /// (t, robot, x, y, θ, estimated x, estimated y), every 0.1 s.
+    /// Every robot every 0.1 s.
     #[serde(skip)]
-    pub trajectories: Vec<(f64, usize, f64, f64, f64, f64, f64)>,
+    pub trajectories: Vec<TrajectoryRow>,
     /// (t, who, what).
     pub events: Vec<(f64, String, String)>,
     /// (t, shape): when each formation of the sequence was commanded or taken.
@@ -209,9 +226,7 @@ impl Metrics {
             .is_none_or(|last| sample.t - last >= 0.1 - 1e-9);
         if record && due {
             self.last_trajectory_t = Some(sample.t);
-            for &(i, x, y, th, ex, ey) in &sample.poses {
-                self.trajectories.push((sample.t, i, x, y, th, ex, ey));
-            }
+            self.trajectories.extend_from_slice(&sample.poses);
         }
         sample.poses.clear();
         if record || self.series.is_empty() {

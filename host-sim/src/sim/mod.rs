@@ -452,6 +452,23 @@ impl Simulation {
         for (j, frame) in due {
             self.robots[j].deliver(frame);
         }
+        for robot in &self.robots {
+            let Some(out) = robot.last.as_ref() else {
+                continue;
+            };
+            let e = out.events;
+            let (x, y) = (out.estimate.x, out.estimate.y);
+            for (happened, what) in [
+                (e.switched, "formation switch took effect"),
+                (e.passage_ahead, "saw a narrow passage ahead"),
+                (e.passage_cleared, "last through the passage"),
+            ] {
+                if happened {
+                    self.metrics
+                        .event(t, &robot.name, &format!("{what} (at {x:.1}, {y:.1})"));
+                }
+            }
+        }
         self.operate(t, now);
         self.observe(t)
     }
