@@ -1,7 +1,9 @@
 //! hetform's host simulator, as a library: the binary `host-sim` is a thin CLI over these
 //! modules, and the integration tests call them directly.
 
+pub mod bench;
 pub mod mrclam;
+pub mod paper;
 pub mod plot;
 pub mod run;
 pub mod scenario;

@@ -1,7 +1,7 @@
 //! `host-sim`: the hetform firmware in a simulated world.
 
 use clap::{Parser, Subcommand};
-use host_sim::{mrclam, run};
+use host_sim::{bench, mrclam, paper, run};
 
 #[derive(Debug, Parser)]
 #[command(name = "host-sim", version, about = "hetform's host simulator")]
@@ -14,13 +14,27 @@ struct Cli {
 enum Command {
     /// Run one scenario file; writes trajectories, metrics and plots.
     Run(run::Args),
+    /// Run every experiment of the paper's Section 4; writes DIR/summary.json and plots.
+    Paper(paper::Args),
+    /// How fast the simulator runs the firmware at scale; prints one JSON line.
+    Bench(bench::Args),
     /// Replay the localization filter on the UTIAS MRCLAM dataset; prints one JSON line.
     Mrclam(mrclam::Args),
 }
 
-fn main() -> anyhow::Result<()> {
-    match Cli::parse().command {
+fn main() -> std::process::ExitCode {
+    let result = match Cli::parse().command {
         Command::Run(args) => run::run(&args),
+        Command::Paper(args) => paper::run(&args),
+        Command::Bench(args) => bench::run(&args),
         Command::Mrclam(args) => mrclam::run(&args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // The whole chain of causes, one line each; no backtrace for a user's mistake.
+            eprintln!("host-sim: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
     }
 }

@@ -181,6 +181,10 @@ pub struct RobotSpec {
     /// How many robots this entry stands for.
     #[serde(default = "one")]
     pub count: usize,
+    /// The team (several teams can share a world: each has its own radio channel, formation and
+    /// ids; metrics and plots follow team 0).
+    #[serde(default)]
+    pub team: usize,
     /// Independent or dependent.
     pub role: RoleSpec,
     /// Body preset.
@@ -383,6 +387,9 @@ pub enum ObstacleSpec {
 pub struct LandmarkSpec {
     /// Map id.
     pub id: u8,
+    /// Only this team's map holds it (default: every team's).
+    #[serde(default)]
+    pub team: Option<usize>,
     /// x.
     pub x: f64,
     /// y.

@@ -158,12 +158,20 @@ impl Simulation {
             .iter()
             .map(|l| (l.id, P2::new(l.x, l.y)))
             .collect();
+        let map_of = |team: usize| -> Vec<(u8, P2)> {
+            scenario
+                .landmarks
+                .iter()
+                .filter(|l| l.team.is_none_or(|t| t == team))
+                .map(|l| (l.id, P2::new(l.x, l.y)))
+                .collect()
+        };
         let mut place_noise = Noise::new(seed, usize::MAX >> 8, 7);
         let mut bodies: Vec<Body> = Vec::new();
         let mut setups: Vec<RobotSetup> = Vec::new();
-        let teams_of = |n: usize| if n > 64 { n / 10 } else { 1 };
-        let total: usize = scenario.robots.iter().map(|r| r.count).sum();
-        let team_count = teams_of(total);
+        let mut next_id: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+        let mut placed: std::collections::HashMap<(i64, i64), Vec<usize>> =
+            std::collections::HashMap::new();
         for spec in &scenario.robots {
             for k in 0..spec.count {
                 let index = setups.len();
@@ -177,8 +185,20 @@ impl Simulation {
                                 place_noise.range(region.x[0], region.x[1]),
                                 place_noise.range(region.y[0], region.y[1]),
                             );
-                            let clear_of_bodies = bodies.iter().all(|b| {
-                                b.position.dist(p) > b.spec.radius + body_spec.radius + 0.1
+                            // Bodies are at most 5 m across: only the placed ones in nearby cells matter.
+                            let (cx, cy) = ((p.x / 2.0).floor() as i64, (p.y / 2.0).floor() as i64);
+                            let clear_of_bodies = (-3..=3).all(|dx| {
+                                (-3..=3).all(|dy| {
+                                    placed.get(&(cx + dx, cy + dy)).is_none_or(
+                                        |near: &Vec<usize>| {
+                                            near.iter().all(|&j| {
+                                                let b: &Body = &bodies[j];
+                                                b.position.dist(p)
+                                                    > b.spec.radius + body_spec.radius + 0.1
+                                            })
+                                        },
+                                    )
+                                })
                             });
                             let clear_of_obstacles = obstacles
                                 .iter()
@@ -198,14 +218,21 @@ impl Simulation {
                     }
                     (None, None) => bail!("robot {} has no start", spec.name),
                 };
+                placed
+                    .entry((
+                        (position.x / 2.0).floor() as i64,
+                        (position.y / 2.0).floor() as i64,
+                    ))
+                    .or_default()
+                    .push(bodies.len());
                 bodies.push(Body::new(body_spec, position, theta));
                 let name = if spec.count > 1 {
                     format!("{}{}", spec.name, k + 1)
                 } else {
                     spec.name.clone()
                 };
-                let team = index % team_count;
-                let id_in_team = index / team_count;
+                let team = spec.team;
+                let id_in_team = *next_id.entry(team).and_modify(|n| *n += 1).or_insert(0);
                 setups.push(RobotSetup {
                     name,
                     index,
@@ -273,7 +300,7 @@ impl Simulation {
                 slot_s: scenario.protocol.slot_s,
                 silence_slots: scenario.protocol.silence_slots,
                 control_s: 1.0 / scenario.control_hz,
-                landmarks: landmarks.clone(),
+                landmarks: map_of(setup.team),
                 obstacles: fw_obstacles.clone(),
                 bounds,
                 passage,
@@ -521,7 +548,12 @@ impl Simulation {
     /// The robot that issues the team's formation commands: the lowest-id live independent
     /// robot (the firmware's mission leader), else the lowest-id live robot.
     fn leader(&self) -> Option<usize> {
-        let live = |r: &&SimRobot| self.alive(r.index) && r.team == 0;
+        self.leader_of(0)
+    }
+
+    /// The mission leader of `team`.
+    fn leader_of(&self, team: usize) -> Option<usize> {
+        let live = |r: &&SimRobot| self.alive(r.index) && r.team == team;
         self.robots
             .iter()
             .filter(live)
@@ -597,26 +629,13 @@ impl Simulation {
         if !fire {
             return;
         }
-        let members = self.robots.iter().filter(|r| r.team == 0).count();
         let heading = step.heading_deg.to_radians() as f32;
         let eps = self.scenario.protocol.epsilon as f32;
         let shape = shape_of(step.shape);
-        if next == 0 {
-            for robot in &mut self.robots {
-                let alive = self.world.bodies[robot.index].alive;
-                let speed = robot.route_speed as f32;
-                let waypoints = &self.waypoints;
-                with_runner!(&mut robot.runner, r => {
-                    if alive {
-                        let _ = r.controller.start_formation(shape, members, step.scale as f32, heading, eps);
-                        if !waypoints.is_empty() {
-                            let _ = r.controller.start_route(waypoints, speed);
-                        }
-                    }
-                });
-            }
-        } else if let Some(l) = self.leader() {
-            let formation = if shape == Shape::Custom {
+        let members_of = |team: usize| self.teams.iter().filter(|&&t| t == team).count();
+        let team_count = self.teams.iter().copied().max().map_or(0, |m| m + 1);
+        let formation_for = |members: usize| {
+            if shape == Shape::Custom {
                 let offsets: Vec<Vec2> = step
                     .offsets
                     .iter()
@@ -625,8 +644,30 @@ impl Simulation {
                 Formation::custom(&offsets)
             } else {
                 Formation::new(shape, members, step.scale as f32)
-            };
-            if let Ok(f) = formation {
+            }
+        };
+        if next == 0 {
+            let members: Vec<usize> = (0..team_count).map(members_of).collect();
+            for robot in &mut self.robots {
+                let alive = self.world.bodies[robot.index].alive;
+                let speed = robot.route_speed as f32;
+                let waypoints = &self.waypoints;
+                let n = members[robot.team];
+                with_runner!(&mut robot.runner, r => {
+                    if alive {
+                        let _ = r.controller.start_formation(shape, n, step.scale as f32, heading, eps);
+                        if !waypoints.is_empty() {
+                            let _ = r.controller.start_route(waypoints, speed);
+                        }
+                    }
+                });
+            }
+        } else {
+            for team in 0..team_count {
+                let (Some(l), Ok(f)) = (self.leader_of(team), formation_for(members_of(team)))
+                else {
+                    continue;
+                };
                 with_runner!(&mut self.robots[l].runner, r => { let _ = r.controller.command_formation(now, &f, heading, eps); });
             }
         }

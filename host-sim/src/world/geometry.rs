@@ -23,9 +23,10 @@ impl P2 {
     pub fn dot(self, o: P2) -> f64 {
         self.x * o.x + self.y * o.y
     }
-    /// Length.
+    /// Length (`hypot` guards against overflow the world never reaches, and is several times
+    /// slower).
     pub fn norm(self) -> f64 {
-        self.x.hypot(self.y)
+        (self.x * self.x + self.y * self.y).sqrt()
     }
     /// Distance.
     pub fn dist(self, o: P2) -> f64 {

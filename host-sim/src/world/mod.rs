@@ -27,6 +27,8 @@ pub struct World {
     pub collisions: u64,
     contacts: HashSet<(usize, usize)>,
     grid: Grid,
+    /// Landmarks bucketed like the robots (they never move).
+    landmark_grid: Grid,
 }
 
 /// Contact pairs use this index for "an obstacle", offset by the obstacle's index.
@@ -42,7 +44,10 @@ impl World {
             collisions: 0,
             contacts: HashSet::new(),
             grid: Grid::new(4.0),
+            landmark_grid: Grid::new(4.0),
         };
+        let landmark_positions: Vec<P2> = world.landmarks.iter().map(|l| l.1).collect();
+        world.landmark_grid.rebuild(landmark_positions);
         world.reindex();
         world
     }

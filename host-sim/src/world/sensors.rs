@@ -193,17 +193,25 @@ impl World {
                 });
             };
         if spec.landmark_range > 0.0 {
-            for (id, p) in &self.landmarks {
+            let mut near = Vec::new();
+            self.landmark_grid
+                .near(me.position, spec.landmark_range, |k| near.push(k));
+            near.sort_unstable();
+            for k in near {
+                let (id, p) = self.landmarks[k];
                 consider(
-                    SightingTarget::Landmark(*id),
+                    SightingTarget::Landmark(id),
                     MarkerKind::Landmark,
-                    *p,
+                    p,
                     None,
                     spec.landmark_range,
                 );
             }
         }
         let reach = spec.sequenced_range.max(spec.single_range);
+        if reach <= 0.0 {
+            return out;
+        }
         let mut near = Vec::new();
         self.grid.near(me.position, reach, |j| near.push(j));
         near.sort_unstable();
