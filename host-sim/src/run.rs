@@ -63,7 +63,7 @@ pub fn write_outputs(sim: &Simulation, dir: &Path) -> anyhow::Result<()> {
     let mut csv = std::io::BufWriter::new(std::fs::File::create(dir.join("trajectories.csv"))?);
     writeln!(
         csv,
-        "t_s,robot,name,x_m,y_m,theta_rad,estimate_x_m,estimate_y_m,target_x_m,target_y_m,holding"
+        "t_s,robot,name,x_m,y_m,theta_rad,estimate_x_m,estimate_y_m,target_x_m,target_y_m,holding,validity"
     )?;
     for r in &sim.metrics.trajectories {
         let (x, y, th) = r.truth;
@@ -73,8 +73,8 @@ pub fn write_outputs(sim: &Simulation, dir: &Path) -> anyhow::Result<()> {
         });
         writeln!(
             csv,
-            "{:.2},{},{},{x:.4},{y:.4},{th:.4},{ex:.4},{ey:.4},{tx},{ty},{}",
-            r.t, r.robot, sim.robots[r.robot].name, r.holding as u8
+            "{:.2},{},{},{x:.4},{y:.4},{th:.4},{ex:.4},{ey:.4},{tx},{ty},{},{:.3}",
+            r.t, r.robot, sim.robots[r.robot].name, r.holding as u8, r.validity
         )?;
     }
     csv.flush()?;

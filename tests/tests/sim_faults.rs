@@ -50,12 +50,44 @@ fn survivors_converge_when_a_robot_dies() {
 #[test]
 fn the_team_holds_its_formation_through_30_percent_loss() {
     let sim = run("loss30");
-    let lost: u64 = sim.metrics.events.len() as u64; // no faults: events are the firmware's
     let worst = worst_error_over_last(&sim, 60.0);
-    println!("loss30: worst x̄ disagreement over the last 60 s: {worst:.3} m ({lost} events)");
+    let accepted: u64 = sim
+        .robots
+        .iter()
+        .map(|r| host_sim::with_runner!(&r.runner, x => x.controller.rx_stats().accepted as u64))
+        .sum();
+    println!(
+        "loss30: worst x̄ disagreement over the last 60 s: {worst:.3} m ({accepted} frames accepted)"
+    );
     assert!(
         worst <= sim.scenario.stop.converged_m,
         "formation lost under 30 % loss: {worst} m"
     );
+    assert_eq!(sim.metrics.collisions, 0);
+}
+
+#[test]
+fn a_kidnapped_robot_recovers_and_the_team_re_forms() {
+    let sim = run("kidnap");
+    let r2 = sim.robots.iter().position(|r| r.name == "R2").unwrap();
+    // Its estimate is good again within 20 s of the kidnapping (at 40 s), and stays good.
+    let bad_after = sim
+        .metrics
+        .trajectories
+        .iter()
+        .filter(|row| row.robot == r2 && row.t >= 60.0)
+        .map(|row| (row.truth.0 - row.estimate.0).hypot(row.truth.1 - row.estimate.1))
+        .fold(0.0, f64::max);
+    println!("kidnap: R2's worst position error from 60 s on: {bad_after:.3} m");
+    assert!(bad_after < 0.3, "R2 did not recover: error {bad_after} m");
+    let worst = sim
+        .metrics
+        .series
+        .iter()
+        .rev()
+        .take(200)
+        .filter_map(|s| s.error_true)
+        .fold(0.0, f64::max);
+    assert!(worst < 0.5, "the team did not re-form: {worst} m");
     assert_eq!(sim.metrics.collisions, 0);
 }

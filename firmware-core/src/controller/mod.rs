@@ -50,6 +50,9 @@ pub const SEQ_PER_SLOT: u32 = 32;
 /// How far beyond its safety circle a formation target is kept from a static obstacle, metres.
 const STATIC_COMFORT_M: f32 = 0.2;
 
+/// How far ahead of its heading a lost robot aims its turn, radians (it turns at its limit).
+const LOOK_ROUND_RAD: f32 = 1.0;
+
 /// One radio payload: up to 32 bytes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RadioPayload {
@@ -107,6 +110,10 @@ pub struct StepEvents {
     pub stuck: bool,
     /// An obstacle's limit cycle governs the motion (Section 2.3).
     pub avoiding: bool,
+    /// The filter's validity q has fallen below [`ControllerConfig::lost_validity`]: the robot
+    /// stops, turns in place to look for landmarks and teammates, and broadcasts no pose, until
+    /// q is back above [`ControllerConfig::found_validity`].
+    pub lost: bool,
 }
 
 /// What the step asks of the devices.
@@ -193,6 +200,7 @@ pub struct Controller<const N: usize> {
     velocity: Vec2,
     external: Pose,
     holding: bool,
+    lost: bool,
     route_speed: f32,
     masked_scan: RangeScan,
     stats: ControllerStats,
@@ -251,6 +259,7 @@ impl<const N: usize> Controller<N> {
             velocity: Vec2::zeros(),
             external,
             holding: false,
+            lost: false,
             route_speed: 0.0,
             masked_scan: RangeScan::new(0.0, 0.0, 0.0),
             stats: ControllerStats::default(),
@@ -431,12 +440,31 @@ impl<const N: usize> Controller<N> {
             passage_cleared: mission_out.passage_cleared,
             stuck: false,
             avoiding: false,
+            lost: false,
         };
-        let demand = self.demand(now, estimate, target, hold_still, &mut events);
+        events.lost = self.update_lost(validity);
+        let demand = if events.lost {
+            // Lost: stop and look round (turning in place brings landmarks and teammates into
+            // the camera's view, so the filter can find itself again), and say nothing of where
+            // it is: a wrong pose broadcast would pull the whole team after it.
+            self.holding = true;
+            Demand::Pose(Pose::new(
+                estimate.x,
+                estimate.y,
+                estimate.theta + LOOK_ROUND_RAD,
+            ))
+        } else {
+            self.demand(now, estimate, target, hold_still, &mut events)
+        };
         let command = self.body.command(estimate, demand, dt);
 
         let mut transmit = heapless::Vec::new();
-        for message in out.send.iter().chain(mission_out.send.iter()) {
+        let lost = events.lost;
+        let said = out
+            .send
+            .iter()
+            .filter(|m| !(lost && matches!(m, Message::Pose(_))));
+        for message in said.chain(mission_out.send.iter()) {
             let mut wire = [0u8; MAX_FRAME_LEN];
             match self.link.encode(message, &mut wire) {
                 Ok(frame) => {
@@ -582,6 +610,20 @@ impl<const N: usize> Controller<N> {
         let summary = self.filter.summary(now);
         let q = fixed.unwrap_or(summary.validity.q());
         (summary.pose, q, quantize_covariance(&summary.covariance))
+    }
+
+    /// Whether the robot is lost, with hysteresis: below `lost_validity` it is, above
+    /// `found_validity` it is not. Only a robot whose q comes from its own filter can be lost.
+    fn update_lost(&mut self, q: f32) -> bool {
+        let own_q = self.config.fixed_validity.is_none()
+            && matches!(self.config.localization, Localization::Filter { .. });
+        self.lost = own_q
+            && if self.lost {
+                q < self.config.found_validity
+            } else {
+                q < self.config.lost_validity
+            };
+        self.lost
     }
 
     /// The live teammates: id, role, and position from heartbeats not older than the limit,

@@ -24,6 +24,8 @@ pub struct TrajectoryRow {
     pub target: Option<(f64, f64)>,
     /// It holds still (its own slot).
     pub holding: bool,
+    /// Its landmark-recognition validity q.
+    pub validity: f64,
 }
 
 /// One instant of a run.
@@ -172,6 +174,7 @@ impl Sample {
                         estimate: (out.estimate.x as f64, out.estimate.y as f64),
                         target: out.target.map(|p| (p.x as f64, p.y as f64)),
                         holding: out.hold_still,
+                        validity: out.validity as f64,
                     })
                 })
                 .collect()

@@ -344,6 +344,7 @@ impl Simulation {
                 approach: setup.approach.clone(),
                 route_speed: setup.route_speed,
                 last: None,
+                was_lost: false,
                 noise: [
                     Noise::new(seed, setup.index, 0),
                     Noise::new(seed, setup.index, 1),
@@ -416,6 +417,16 @@ impl Simulation {
         let dt = self.scenario.dt_s;
         let actuations: Vec<_> = self.robots.iter().map(SimRobot::actuation).collect();
         let increments = self.world.step(&actuations, dt);
+        for &(a, b) in &self.world.new_contacts {
+            let other = if b >= crate::world::OBSTACLE {
+                format!("obstacle {}", b - crate::world::OBSTACLE)
+            } else {
+                self.robots[b].name.clone()
+            };
+            let t = self.time();
+            self.metrics
+                .event(t, &self.robots[a].name, &format!("collision with {other}"));
+        }
         for (robot, inc) in self.robots.iter_mut().zip(&increments) {
             if !self.world.bodies[robot.index].alive {
                 continue;
@@ -479,16 +490,20 @@ impl Simulation {
         for (j, frame) in due {
             self.robots[j].deliver(frame);
         }
-        for robot in &self.robots {
+        for robot in &mut self.robots {
             let Some(out) = robot.last.as_ref() else {
                 continue;
             };
             let e = out.events;
             let (x, y) = (out.estimate.x, out.estimate.y);
+            let (lost, found) = (e.lost && !robot.was_lost, !e.lost && robot.was_lost);
+            robot.was_lost = e.lost;
             for (happened, what) in [
                 (e.switched, "formation switch took effect"),
                 (e.passage_ahead, "saw a narrow passage ahead"),
                 (e.passage_cleared, "last through the passage"),
+                (lost, "lost: stops and looks round"),
+                (found, "found itself again"),
             ] {
                 if happened {
                     self.metrics

@@ -121,6 +121,8 @@ pub struct SimRobot {
     pub route_speed: f64,
     /// The last outputs of the firmware.
     pub last: Option<Outputs>,
+    /// It was lost at the last step (for logging the change).
+    pub was_lost: bool,
     /// Noise streams: odometry, camera, laser, tracker.
     pub noise: [Noise; 4],
 }

@@ -23,16 +23,25 @@ pub struct World {
     pub obstacles: Vec<Obstacle>,
     /// Static landmarks: (map id, position).
     pub landmarks: Vec<(u8, P2)>,
-    /// Collisions so far: each new contact between two bodies, or a body and an obstacle, counts once.
+    /// Collisions so far: each new contact between two bodies, or a body and an obstacle, counts
+    /// once (see [`CONTACT_HYSTERESIS_S`]).
     pub collisions: u64,
-    contacts: HashSet<(usize, usize)>,
+    /// Pairs in contact, with the time they last touched: a pair that parts and touches again
+    /// within [`CONTACT_HYSTERESIS_S`] is the same collision (a body pressing on another flickers).
+    contacts: std::collections::HashMap<(usize, usize), f64>,
+    time: f64,
+    /// The contacts that began in the last step: (body, body) or (body, `OBSTACLE` + k).
+    pub new_contacts: Vec<(usize, usize)>,
     grid: Grid,
     /// Landmarks bucketed like the robots (they never move).
     landmark_grid: Grid,
 }
 
+/// Parting and touching again within this long is one collision, seconds.
+pub const CONTACT_HYSTERESIS_S: f64 = 1.0;
+
 /// Contact pairs use this index for "an obstacle", offset by the obstacle's index.
-const OBSTACLE: usize = usize::MAX / 2;
+pub const OBSTACLE: usize = usize::MAX / 2;
 
 impl World {
     /// A world of these bodies and obstacles.
@@ -42,7 +51,9 @@ impl World {
             obstacles,
             landmarks,
             collisions: 0,
-            contacts: HashSet::new(),
+            contacts: std::collections::HashMap::new(),
+            time: 0.0,
+            new_contacts: Vec::new(),
             grid: Grid::new(4.0),
             landmark_grid: Grid::new(4.0),
         };
@@ -127,8 +138,25 @@ impl World {
                 increments[i] = inc;
             }
         }
-        self.collisions += touching.difference(&self.contacts).count() as u64;
-        self.contacts = touching;
+        self.time += dt;
+        let now = self.time;
+        let mut new: Vec<(usize, usize)> = touching
+            .iter()
+            .filter(|pair| {
+                self.contacts
+                    .get(pair)
+                    .is_none_or(|&last| now - last > CONTACT_HYSTERESIS_S + dt)
+            })
+            .copied()
+            .collect();
+        new.sort_unstable();
+        self.collisions += new.len() as u64;
+        self.new_contacts = new;
+        for pair in touching {
+            self.contacts.insert(pair, now);
+        }
+        self.contacts
+            .retain(|_, last| now - *last <= CONTACT_HYSTERESIS_S + dt);
         self.reindex();
         increments
     }
