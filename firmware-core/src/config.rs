@@ -2,7 +2,16 @@
 //! compile time from these.
 
 /// Most robots in a team: the formation tables, slot schedule and replay windows are this long.
-pub const MAX_ROBOTS: usize = 64;
+///
+/// Set at build time by the environment variable `HETFORM_MAX_ROBOTS` (1 to 254, default 64),
+/// the way smoltcp sizes its tables: `Controller<128>` takes about 155 bytes a robot on a 32-bit
+/// target (9.4 KB at 8, 18.1 KB at 64), so a chip that flies a small team builds with a small
+/// number (`firmware-mcu` uses 8, through `[env]` in its `.cargo/config.toml`). `build.rs`
+/// refuses values outside the range; cargo rebuilds when the variable changes.
+pub const MAX_ROBOTS: usize = include!(concat!(env!("OUT_DIR"), "/max_robots.rs"));
+
+// Ids are `0..MAX_ROBOTS` in a `u8`; 255 is `RobotId::UNASSIGNED`.
+const _: () = assert!(MAX_ROBOTS >= 1 && MAX_ROBOTS < protocol::RobotId::UNASSIGNED.0 as usize);
 
 /// Most obstacles (static and moving) the avoidance layer tracks at once.
 pub const MAX_OBSTACLES: usize = 16;
