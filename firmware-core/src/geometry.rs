@@ -32,7 +32,7 @@ impl Pose {
 
     /// A point given in this pose's frame, in the world frame.
     pub fn transform_point(&self, local: Vec2) -> Vec2 {
-        let (s, c) = (libm::sinf(self.theta), libm::cosf(self.theta));
+        let (s, c) = crate::fastmath::sin_cos(self.theta);
         Vec2::new(
             self.x + c * local.x - s * local.y,
             self.y + s * local.x + c * local.y,

@@ -11,6 +11,7 @@ pub mod avoidance;
 pub mod config;
 pub mod controller;
 pub mod drivers;
+pub mod fastmath;
 pub mod formation;
 pub mod geometry;
 pub mod hal;

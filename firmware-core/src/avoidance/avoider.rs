@@ -70,11 +70,12 @@
 
 use super::geom::{
     MAX_COORD_M, MAX_SPEED_M_S, angle_between, norm, norm2, point_segment_distance2,
-    segment_segment_distance2, sin_cos, vec_within,
+    segment_segment_distance2, vec_within,
 };
 use super::limit_cycle::{Rotation, time_variable_radius};
 use super::obstacle::{Obstacle, ObstacleSource, Obstacles, Shape};
 use crate::config::MAX_OBSTACLES;
+use crate::fastmath::sin_cos;
 use crate::geometry::{Pose, Vec2};
 use crate::time::{Duration, Instant};
 use core::f32::consts::FRAC_PI_2;
@@ -473,7 +474,7 @@ impl Avoider {
         let goal_dir = to_goal / dist;
         let free_speed = prm
             .cruise_speed
-            .min(libm::sqrtf(2.0 * prm.arrive_decel * dist));
+            .min(crate::fastmath::sqrt(2.0 * prm.arrive_decel * dist));
         let free_velocity = goal_dir * free_speed;
 
         // Rule 1: radii, range, goal inside a cycle.
@@ -497,7 +498,7 @@ impl Avoider {
                 time_variable_radius(safety, rel_speed, prm.reaction_time, prm.relative_speed_cap);
             let goal_gap2 = norm2(goal - o.core_point(goal));
             if goal_gap2 < r * r {
-                let goal_gap = libm::sqrtf(goal_gap2);
+                let goal_gap = crate::fastmath::sqrt(goal_gap2);
                 // Only a static obstacle blocks a goal: a teammate or a mover on it will move on
                 // (and one that parks there is caught by the progress watch).
                 let moves = !still || matches!(o.source(), ObstacleSource::Teammate(_));
@@ -747,7 +748,7 @@ impl Avoider {
             {
                 continue;
             }
-            let mut allowed = libm::sqrtf(braking2);
+            let mut allowed = crate::fastmath::sqrt(braking2);
             if period > 0.0 {
                 // The square root alone would let the last step cross by up to a·period².
                 allowed = allowed.min(gap / period);
@@ -1052,7 +1053,7 @@ fn half_angle(r: f32, d: f32) -> f32 {
     if d <= r {
         FRAC_PI_2
     } else {
-        libm::atan2f(r, libm::sqrtf(d * d - r * r))
+        crate::fastmath::atan2(r, crate::fastmath::sqrt(d * d - r * r))
     }
 }
 
@@ -1180,7 +1181,7 @@ fn cycle_velocity(
     let c = vo.norm_squared() - cruise * cruise;
     let disc = b * b - c;
     if c <= 0.0 && disc >= 0.0 {
-        let lambda = (-b + libm::sqrtf(disc)).clamp(0.0, speed);
+        let lambda = (-b + crate::fastmath::sqrt(disc)).clamp(0.0, speed);
         let v = vo + dir * lambda;
         if norm(v) <= cruise * 1.0001 {
             return v;

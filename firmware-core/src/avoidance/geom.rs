@@ -1,4 +1,4 @@
-//! Small planar helpers shared by the avoidance layer: f32 only, one `sqrtf` at most each.
+//! Small planar helpers shared by the avoidance layer: f32 only, one square root at most each.
 
 use crate::geometry::Vec2;
 
@@ -18,10 +18,10 @@ pub fn cross(a: Vec2, b: Vec2) -> f32 {
     a.x * b.y - a.y * b.x
 }
 
-/// |v|, with libm's `sqrtf` (a single FPU instruction on a Cortex-M4F).
+/// |v| ([`crate::fastmath::sqrt`]: one `VSQRT.F32` on a Cortex-M4F).
 #[inline]
 pub fn norm(v: Vec2) -> f32 {
-    libm::sqrtf(v.x * v.x + v.y * v.y)
+    crate::fastmath::sqrt(v.x * v.x + v.y * v.y)
 }
 
 /// v·v.
@@ -76,43 +76,10 @@ pub fn segment_segment_distance2(p0: Vec2, p1: Vec2, q0: Vec2, q1: Vec2) -> f32 
     a.min(b).min(c).min(d)
 }
 
-/// (sin x, cos x) in f32 arithmetic: three-part Cody-Waite reduction to [−π/4, π/4] and the minimax
-/// polynomials of Cephes' `sinf`/`cosf` (error below 2 ulp near the origin, about 1e-7 absolute
-/// for |x| ≤ 10⁴). libm's `sinf`/`cosf` compute in f64, which a Cortex-M4F emulates: measured
-/// there at about 1200 instructions each, against some 40 for this. Non-finite input gives
-/// (0, 1); |x| above 10⁵ is first wrapped into [−π, π).
-pub fn sin_cos(x: f32) -> (f32, f32) {
-    if !x.is_finite() {
-        return (0.0, 1.0);
-    }
-    let x = if x.abs() > 1.0e5 {
-        crate::geometry::wrap_angle(x)
-    } else {
-        x
-    };
-    const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
-    // π/2 in three parts, the first two short enough that j times them is exact (Cephes).
-    const DP1: f32 = 1.570_312_5;
-    const DP2: f32 = 4.837_513e-4;
-    const DP3: f32 = 7.549_79e-8;
-    let j = libm::roundf(x * TWO_OVER_PI);
-    let r = ((x - j * DP1) - j * DP2) - j * DP3;
-    let z = r * r;
-    let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
-    let c = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
-    // The quadrant, from j mod 4 (j is an integer-valued f32 below 2^17 in magnitude).
-    match (j as i32).rem_euclid(4) {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
-}
-
-/// The signed angle from `reference` to `v`, radians in [-π, π] (one `atan2f`).
+/// The signed angle from `reference` to `v`, radians in [-π, π] (one [`crate::fastmath::atan2`]).
 #[inline]
 pub fn angle_between(reference: Vec2, v: Vec2) -> f32 {
-    libm::atan2f(cross(reference, v), reference.dot(&v))
+    crate::fastmath::atan2(cross(reference, v), reference.dot(&v))
 }
 
 #[cfg(test)]
@@ -135,24 +102,6 @@ mod tests {
         assert_relative_eq!(d, 0.25);
         // Degenerate segment.
         assert_relative_eq!(point_segment_distance2(Vec2::new(0.0, 3.0), a, a), 9.0);
-    }
-
-    #[test]
-    fn sin_cos_matches_f64() {
-        let mut worst = 0.0f64;
-        let mut x = -1000.0f32;
-        while x < 1000.0 {
-            let (s, c) = sin_cos(x);
-            let xd = x as f64;
-            worst = worst
-                .max((s as f64 - xd.sin()).abs())
-                .max((c as f64 - xd.cos()).abs());
-            x += 0.0137;
-        }
-        assert!(worst < 3e-7, "worst error {worst}");
-        assert_eq!(sin_cos(f32::NAN), (0.0, 1.0));
-        let (s, c) = sin_cos(3.0e30);
-        assert!(s.is_finite() && c.is_finite() && ((s * s + c * c) - 1.0).abs() < 1e-5);
     }
 
     #[test]

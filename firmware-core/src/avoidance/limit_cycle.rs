@@ -45,7 +45,8 @@
 //! eqs. 5 and 8 commutes with rotations, θ0 does not change the world-frame field of a circular
 //! cycle at all (a property test checks this); it is kept for fidelity to the paper.
 
-use super::geom::{MAX_COORD_M, MAX_SIZE_M, norm2, sin_cos};
+use super::geom::{MAX_COORD_M, MAX_SIZE_M, norm2};
+use crate::fastmath::sin_cos;
 use crate::geometry::{Vec2, wrap_angle};
 use core::fmt;
 
@@ -258,8 +259,8 @@ impl LimitCycle {
         if v2 <= 0.0 || !v2.is_finite() {
             return None;
         }
-        let theta = wrap_angle(libm::atan2f(f.y, f.x) + self.theta0);
-        Some((theta, libm::sqrtf(v2)))
+        let theta = wrap_angle(crate::fastmath::atan2(f.y, f.x) + self.theta0);
+        Some((theta, crate::fastmath::sqrt(v2)))
     }
 
     /// The Lyapunov function of eq. 6 at `p`: V = x̃² + ỹ².

@@ -33,9 +33,10 @@
 //! instructions a call and 1.1 KB of stack; with 16 obstacles in a dense patch, 17.6k (clusters
 //! are O(n²)). A [`crate::motion::BodyController::command`], 0.6k. [`perception::extract_obstacles`]
 //! on 181 beams, 32k and 2.0 KB of stack; [`perception::detect_narrow_passage`], 49k and 1.8 KB: run
-//! those two at the scan rate, not every control step. The hot paths avoid libm's `sinf`/`cosf`,
-//! which compute in f64 (about 1200 instructions each on a Cortex-M4F; [`sin_cos`] takes some 40),
-//! and compare squared distances where they can (libm's `sqrtf` is software: about 50).
+//! those two at the scan rate, not every control step. The hot paths use [`crate::fastmath`]
+//! instead of libm's `sinf`/`cosf` (which compute in f64: about 1240 instructions each on a
+//! Cortex-M4F; [`sin_cos`] takes some 40) and `sqrtf` (software; `fastmath::sqrt` is the FPU's
+//! `VSQRT`), and compare squared distances where they can.
 //!
 //! # Not supported
 //! Obstacles are circles and segments: other shapes are unions of them (obstacles too close to
@@ -51,8 +52,9 @@ mod limit_cycle;
 mod obstacle;
 pub mod perception;
 
+pub use crate::fastmath::sin_cos;
 pub use avoider::{Avoider, AvoiderParams, ParamsError, Steer, StuckReason};
-pub use geom::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S, sin_cos};
+pub use geom::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S};
 pub use limit_cycle::{LimitCycle, LimitCycleError, Rotation, time_variable_radius};
 pub use obstacle::{
     DEFAULT_GAMMA, DEFAULT_RHO, MAX_EXTRAPOLATION_S, Obstacle, ObstacleError, ObstacleSource,

@@ -129,8 +129,8 @@ struct Beams<'a> {
 
 impl<'a> Beams<'a> {
     fn new(scan: &'a RangeScan, pose: Pose, min_range: f32) -> Self {
-        let (s0, c0) = super::geom::sin_cos(pose.theta + scan.angle_min);
-        let (si, ci) = super::geom::sin_cos(scan.angle_increment);
+        let (s0, c0) = crate::fastmath::sin_cos(pose.theta + scan.angle_min);
+        let (si, ci) = crate::fastmath::sin_cos(scan.angle_increment);
         Self {
             scan,
             origin: pose.position(),
@@ -279,7 +279,7 @@ fn emit_cluster(
             continue;
         }
         // A segment covering every point of [i, j] (thick enough if the stack ran out).
-        let deviation = libm::sqrtf(worst.1);
+        let deviation = crate::fastmath::sqrt(worst.1);
         match Obstacle::segment(ObstacleSource::Scan, a, b, deviation + p.inflate) {
             Ok(o) => add(o, robot, out, report),
             Err(_) => report.dropped += 1,
@@ -304,7 +304,7 @@ fn emit_circle(
     for &q in pts {
         radius2 = radius2.max(super::geom::norm2(q - centre));
     }
-    let radius = libm::sqrtf(radius2) + p.inflate.max(1e-3);
+    let radius = crate::fastmath::sqrt(radius2) + p.inflate.max(1e-3);
     match Obstacle::circle(ObstacleSource::Scan, centre, radius) {
         Ok(o) => add(o, robot, out, report),
         Err(_) => report.dropped += 1,
@@ -402,7 +402,7 @@ pub fn detect_narrow_passage(
         return None;
     }
     let robot = pose.position();
-    let (sin, cos) = super::geom::sin_cos(heading);
+    let (sin, cos) = crate::fastmath::sin_cos(heading);
     let h = Vec2::new(cos, sin);
     let half = 2.0 * min_width;
     let slice_len = lookahead / SLICES as f32;
@@ -421,7 +421,7 @@ pub fn detect_narrow_passage(
         }
         let slice = ((along / slice_len) as i32).clamp(0, SLICES as i32);
         // |across| ≤ 2 km (min_width ≤ 1 km): at most 2·10⁶ mm, times 16 well inside i32.
-        let _ = pts.push((libm::roundf(across * 1000.0) as i32) * 16 + slice);
+        let _ = pts.push((crate::fastmath::round(across * 1000.0) as i32) * 16 + slice);
     }
     // core's unstable sort: in place, allocation-free.
     pts.sort_unstable();
@@ -509,13 +509,14 @@ enum Seen {
 fn seen(scan: &RangeScan, pose: Pose, at: Vec2) -> Seen {
     let d = at - pose.position();
     let dist = super::geom::norm(d);
-    let bearing = crate::geometry::wrap_angle(libm::atan2f(d.y, d.x) - pose.theta - scan.angle_min);
+    let bearing =
+        crate::geometry::wrap_angle(crate::fastmath::atan2(d.y, d.x) - pose.theta - scan.angle_min);
     let bearing = if bearing < 0.0 {
         bearing + core::f32::consts::TAU
     } else {
         bearing
     };
-    let k = libm::roundf(bearing / scan.angle_increment);
+    let k = crate::fastmath::round(bearing / scan.angle_increment);
     if !(k >= 0.0 && (k as usize) < scan.ranges.len()) {
         return Seen::Hidden; // outside the field of view
     }

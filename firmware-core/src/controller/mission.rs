@@ -100,7 +100,7 @@ impl Mission {
                 let t = ((p - a).dot(&ab) / len2).clamp(0.0, 1.0);
                 let d = (a + ab * t - p).norm_squared();
                 if d < best.0 {
-                    best = (d, Some(ab / libm::sqrtf(len2)));
+                    best = (d, Some(ab / crate::fastmath::sqrt(len2)));
                 }
             }
             if let Some(dir) = best.1 {
@@ -192,7 +192,7 @@ impl Mission {
                 .is_some_and(|(f, _)| f.shape() != policy.shape)
         {
             let needed = Self::width_across(protocol, direction) + policy.clearance_m;
-            let heading = libm::atan2f(direction.y, direction.x);
+            let heading = crate::fastmath::atan2(direction.y, direction.x);
             if let Some(p) =
                 detect_narrow_passage(scan, estimate, heading, needed, policy.lookahead_m)
                 && self.note_passage(p.centre, direction)
@@ -223,7 +223,7 @@ impl Mission {
                 heading,
                 formation.len(),
             );
-            let heading_through = libm::atan2f(passage.direction.y, passage.direction.x);
+            let heading_through = crate::fastmath::atan2(passage.direction.y, passage.direction.x);
             let eps = protocol.epsilon();
             if let Ok(file) = Formation::new(policy.shape, restore.3, policy.scale_m)
                 && protocol.command(now, &file, heading_through, eps).is_ok()

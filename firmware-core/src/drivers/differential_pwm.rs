@@ -106,8 +106,8 @@ where
         dir.set_low().map_err(DriveError::Pin)?;
     }
     let max_duty = pwm.max_duty_cycle();
-    let fraction = (libm::fabsf(speed) / max).min(1.0);
-    let duty = libm::roundf(fraction * max_duty as f32) as u16;
+    let fraction = (f32::abs(speed) / max).min(1.0);
+    let duty = crate::fastmath::round(fraction * max_duty as f32) as u16;
     pwm.set_duty_cycle(duty.min(max_duty))
         .map_err(DriveError::Pwm)
 }

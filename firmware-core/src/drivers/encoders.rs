@@ -74,14 +74,15 @@ impl WheelOdometry {
         let dtheta = (dr - dl) / self.config.track_m;
         // Chord of the arc: length ds·sinc(dθ/2), direction dθ/2.
         let half = 0.5 * dtheta;
-        let chord = if libm::fabsf(half) < 1e-4 {
+        let (sin, cos) = crate::fastmath::sin_cos(half);
+        let chord = if f32::abs(half) < 1e-4 {
             ds * (1.0 - half * half / 6.0)
         } else {
-            ds * libm::sinf(half) / half
+            ds * sin / half
         };
         OdometryDelta {
-            dx: chord * libm::cosf(half),
-            dy: chord * libm::sinf(half),
+            dx: chord * cos,
+            dy: chord * sin,
             dtheta,
         }
     }

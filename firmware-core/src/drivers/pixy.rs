@@ -220,7 +220,8 @@ impl CameraCalibration {
         if image_width_px == 0 || !fov_ok {
             return None;
         }
-        let focal_px = 0.5 * image_width_px as f32 / libm::tanf(0.5 * horizontal_fov_rad);
+        let (sin, cos) = crate::fastmath::sin_cos(0.5 * horizontal_fov_rad);
+        let focal_px = 0.5 * image_width_px as f32 * cos / sin; // over tan(fov/2)
         Some(Self {
             image_width_px,
             horizontal_fov_rad,
@@ -266,7 +267,7 @@ pub fn blob_to_sighting(calibration: &CameraCalibration, blob: &Blob) -> Option<
             calibration.single_colour_max_range_m,
         ),
     };
-    let bearing = libm::atanf((centre - blob.x as f32) / f);
+    let bearing = crate::fastmath::atan2(centre - blob.x as f32, f); // f > 0: atan of the ratio
     let sighting = Sighting {
         target: marker.target,
         kind,

@@ -98,9 +98,9 @@ impl Route {
             };
             let d = (w[0] + seg * t - p).norm_squared();
             if d < best.0 {
-                best = (d, start + t * libm::sqrtf(len2));
+                best = (d, start + t * crate::fastmath::sqrt(len2));
             }
-            start += libm::sqrtf(len2);
+            start += crate::fastmath::sqrt(len2);
         }
         best.1
     }
@@ -114,7 +114,7 @@ impl Route {
             let seg = w[1] - w[0];
             let len = seg.norm();
             if len > 0.0 {
-                last = Some(libm::atan2f(seg.y, seg.x));
+                last = Some(crate::fastmath::atan2(seg.y, seg.x));
                 if left <= len {
                     return last;
                 }

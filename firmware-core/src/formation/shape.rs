@@ -123,10 +123,8 @@ impl Rotation {
         if !heading.is_finite() {
             return Self::IDENTITY;
         }
-        Self {
-            cos: libm::cosf(heading),
-            sin: libm::sinf(heading),
-        }
+        let (sin, cos) = crate::fastmath::sin_cos(heading);
+        Self { cos, sin }
     }
 
     /// `v` turned by this rotation.
@@ -285,12 +283,12 @@ fn column(out: &mut heapless::Vec<Vec2, MAX_ROBOTS>, n: usize, s: f32) {
 
 fn circle(out: &mut heapless::Vec<Vec2, MAX_ROBOTS>, n: usize, s: f32) {
     // Chord between neighbours = 2 R sin(π/n) = s.
-    let radius = s / (2.0 * libm::sinf(PI / n as f32));
+    let radius = s / (2.0 * crate::fastmath::sin_cos(PI / n as f32).0);
     push_all(
         out,
         (0..n).map(|k| {
-            let a = TAU * k as f32 / n as f32;
-            Vec2::new(radius * libm::cosf(a), radius * libm::sinf(a))
+            let (sin, cos) = crate::fastmath::sin_cos(TAU * k as f32 / n as f32);
+            Vec2::new(radius * cos, radius * sin)
         }),
     );
 }
@@ -322,7 +320,7 @@ fn rectangle(out: &mut heapless::Vec<Vec2, MAX_ROBOTS>, n: usize, s: f32) {
     // Sides a:b (a along the heading), a + b = n/2, b ≈ n/8: for even n the perimeter n·s is
     // 2(a + b)·s, so the corners land on places.
     let half = (n / 2).max(2);
-    let b = (libm::roundf(half as f32 / 4.0) as usize).clamp(1, half - 1);
+    let b = (crate::fastmath::round(half as f32 / 4.0) as usize).clamp(1, half - 1);
     let a = half - b;
     let unit = n as f32 * s / (2.0 * half as f32);
     let (w, h) = (a as f32 * unit * 0.5, b as f32 * unit * 0.5);
@@ -419,8 +417,8 @@ fn centre(offsets: &mut [Vec2]) {
 fn reading_order(offsets: &mut [Vec2]) {
     let key = |f: &Vec2| {
         (
-            -libm::roundf(f.x * 1e4) as i64,
-            -libm::roundf(f.y * 1e4) as i64,
+            -crate::fastmath::round(f.x * 1e4) as i64,
+            -crate::fastmath::round(f.y * 1e4) as i64,
         )
     };
     offsets.sort_unstable_by_key(key);

@@ -51,7 +51,7 @@ impl Covariance2 {
     pub fn max_eigenvalue(&self) -> f32 {
         let half_trace = 0.5 * (self.xx + self.yy);
         let half_diff = 0.5 * (self.xx - self.yy);
-        half_trace + libm::sqrtf(half_diff * half_diff + self.xy * self.xy)
+        half_trace + crate::fastmath::sqrt(half_diff * half_diff + self.xy * self.xy)
     }
 
     /// Whether `self - other` is positive semi-definite (with a relative tolerance): `self` is

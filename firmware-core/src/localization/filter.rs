@@ -1,8 +1,8 @@
 //! The particle filter (eqs. 1 to 4 of the paper): static storage, f32, a seeded PRNG of its own.
 
 use super::belief::{BeliefSummary, Covariance2, TeammateBelief};
-use super::fastmath;
 use super::map::{Bounds, LandmarkMap};
+use crate::fastmath;
 use crate::geometry::{Pose, Vec2};
 use crate::rng::Rng;
 use crate::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget};
@@ -389,7 +389,7 @@ pub struct Estimate {
 fn robust_likelihood(d2: f32, floor: f32) -> f32 {
     if d2 >= 0.0 {
         let x = 1.0 / (1.0 + d2 * (1.0 / 6.0));
-        (x * x * x).max(floor)
+        fastmath::max(x * x * x, floor)
     } else {
         floor
     }
@@ -681,7 +681,7 @@ impl<const N: usize> ParticleFilter<N> {
             p.x += p.cos * bx - p.sin * by;
             p.y += p.sin * bx + p.cos * by;
             p.theta = fastmath::wrap(p.theta + dtheta + sigma_rot * n_rot);
-            let (s, c) = fastmath::sin_cos(p.theta);
+            let (s, c) = fastmath::sin_cos_inline(p.theta);
             p.sin = s;
             p.cos = c;
         }
@@ -825,7 +825,7 @@ impl<const N: usize> ParticleFilter<N> {
                 let s11 = var_r + along;
                 let s22 = sigma_b * sigma_b + across;
                 let s12 = cross;
-                let det = (s11 * s22 - s12 * s12).max(1e-12);
+                let det = fastmath::max(s11 * s22 - s12 * s12, 1e-12);
                 let (i11, i12, i22) = (s22 / det, -s12 / det, s11 / det);
                 self.reweigh(|p| {
                     // The sighting's direction in the world, from this particle's heading.
@@ -845,7 +845,7 @@ impl<const N: usize> ParticleFilter<N> {
                 self.reweigh(|p| {
                     let ex = tx - p.x;
                     let ey = ty - p.y;
-                    let d2 = (ex * ex + ey * ey).max(1e-6);
+                    let d2 = fastmath::max(ex * ex + ey * ey, 1e-6);
                     let innovation = range - fastmath::sqrt(d2);
                     let q = cov.xx * ex * ex + 2.0 * cov.xy * ex * ey + cov.yy * ey * ey;
                     innovation * innovation * d2 / (var_r * d2 + q)
@@ -855,7 +855,7 @@ impl<const N: usize> ParticleFilter<N> {
         self.last_sighting = Some(now);
         self.last_geometry = Some(SightingGeometry {
             target,
-            target_sigma: fastmath::sqrt(cov.max_eigenvalue()),
+            target_sigma: fastmath::sqrt(fastmath::max(cov.max_eigenvalue(), 0.0)),
             range,
             range_sigma: sigma_r,
             bearing: bearing.map(|b| (b, noise.bearing_sigma_rad)),
@@ -1051,13 +1051,13 @@ impl<const N: usize> ParticleFilter<N> {
             xy += p.weight * ex * ey;
             yy += p.weight * ey * ey;
         }
-        let concentration = fastmath::sqrt(s * s + c * c).min(1.0);
+        let concentration = fastmath::min(fastmath::sqrt(s * s + c * c), 1.0);
         Estimate {
-            pose: Pose::new(mx, my, libm::atan2f(s, c)),
+            pose: Pose::new(mx, my, fastmath::atan2(s, c)),
             covariance: Covariance2 {
-                xx: xx.max(0.0),
+                xx: fastmath::max(xx, 0.0),
                 xy,
-                yy: yy.max(0.0),
+                yy: fastmath::max(yy, 0.0),
             },
             heading_concentration: concentration,
         }
@@ -1092,7 +1092,7 @@ impl<const N: usize> ParticleFilter<N> {
         let c = &self.config;
         let var = 0.5 * (estimate.covariance.xx + estimate.covariance.yy);
         let s0 = c.validity_sigma_m * c.validity_sigma_m;
-        let spread = s0 / (s0 + var.max(0.0));
+        let spread = s0 / (s0 + fastmath::max(var, 0.0));
         let recency = match self.last_sighting {
             Some(t) if now >= t => {
                 let a = (now - t).secs_f32() / c.validity_horizon_s;

@@ -71,7 +71,6 @@
 //! report the observer to the teammate (each robot uses only what it sees itself).
 
 mod belief;
-mod fastmath;
 mod filter;
 mod map;
 

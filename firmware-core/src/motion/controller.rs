@@ -203,7 +203,7 @@ impl BodyController {
     fn wheeled(&self, lim: &WheeledLimits, pose: Pose, demand: Demand, dt: f32) -> BodyCommand {
         let s = lim.spec();
         let g = &self.gains;
-        let (sin, cos) = crate::avoidance::sin_cos(pose.theta);
+        let (sin, cos) = crate::fastmath::sin_cos(pose.theta);
         let h = Vec2::new(cos, sin);
         // The target (v*, ω*) before limits.
         let (v_t, w_t) = match demand {
@@ -213,7 +213,7 @@ impl BodyController {
                 if speed > 1e-4 {
                     let along = h.dot(&velocity);
                     let across = h.x * velocity.y - h.y * velocity.x;
-                    let err = libm::atan2f(across, along);
+                    let err = crate::fastmath::atan2(across, along);
                     // Slow down while off heading, never reverse onto the field.
                     (along.max(0.0), g.heading * err)
                 } else if let Some(theta) = heading {
@@ -229,7 +229,7 @@ impl BodyController {
                     let speed = approach_speed(dist, g.position, s.max_speed, s.max_accel);
                     let along = h.dot(&e) / dist;
                     let across = (h.x * e.y - h.y * e.x) / dist;
-                    let err = libm::atan2f(across, along);
+                    let err = crate::fastmath::atan2(across, along);
                     ((speed * along).max(0.0), g.heading * err)
                 } else {
                     (0.0, g.heading * wrap_angle(target.theta - pose.theta))
@@ -259,7 +259,7 @@ impl BodyController {
     fn legged(&self, lim: &LeggedLimits, pose: Pose, demand: Demand, dt: f32) -> BodyCommand {
         let s = lim.spec();
         let g = &self.gains;
-        let (sin, cos) = crate::avoidance::sin_cos(pose.theta);
+        let (sin, cos) = crate::fastmath::sin_cos(pose.theta);
         // World vector to body frame.
         let to_body = |u: Vec2| Vec2::new(cos * u.x + sin * u.y, -sin * u.x + cos * u.y);
         let (body_v, w_t) = match demand {
@@ -268,7 +268,9 @@ impl BodyController {
                 let b = to_body(velocity);
                 let face = match heading {
                     Some(theta) => Some(theta),
-                    None if velocity.norm() > 1e-3 => Some(libm::atan2f(velocity.y, velocity.x)),
+                    None if velocity.norm() > 1e-3 => {
+                        Some(crate::fastmath::atan2(velocity.y, velocity.x))
+                    }
                     None => None,
                 };
                 let w = face.map_or(0.0, |t| g.heading * wrap_angle(t - pose.theta));
@@ -351,7 +353,9 @@ fn clampf(x: f32, lo: f32, hi: f32) -> f32 {
 
 /// Speed toward a point `dist` away: proportional, capped, and slow enough to stop on it.
 fn approach_speed(dist: f32, gain: f32, max: f32, decel: f32) -> f32 {
-    (gain * dist).min(max).min(libm::sqrtf(2.0 * decel * dist))
+    (gain * dist)
+        .min(max)
+        .min(crate::fastmath::sqrt(2.0 * decel * dist))
 }
 
 /// One step of a differential drive from (v0, ω0) toward (v*, ω*): inside the speed and turn-rate

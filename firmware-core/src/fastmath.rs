@@ -1,0 +1,369 @@
+//! Fast f32 math for the hot paths, one module for the whole firmware.
+//!
+//! On a Cortex-M4F, `libm`'s f32 functions are not what their names suggest: `sinf`/`cosf`
+//! reduce and evaluate in f64, which the single-precision FPU emulates in software (measured
+//! under QEMU: about 1240 instructions a call), `sqrtf` is an integer routine although the FPU
+//! has `VSQRT.F32`, `roundf` and `floorf` are bit manipulations that LTO inlines by the dozen, and
+//! `f32::max`/`f32::min` become calls of `fmaxf`/`fminf` (FPv4 has no `VMAXNM`). The functions
+//! here are what the firmware uses instead; each states its error bound, and the tests below
+//! check it (against f64, or bit for bit against `libm`).
+//!
+//! | function | instead of | error |
+//! | --- | --- | --- |
+//! | [`sin_cos`] | `sinf`, `cosf` | ≤ 3·10⁻⁷ absolute for \|x\| ≤ 10³, ≤ 10⁻⁶ for \|x\| ≤ 10⁴ |
+//! | [`sqrt`] | `sqrtf` | exact (IEEE, correctly rounded): `VSQRT.F32` on an FPU, `libm` elsewhere |
+//! | [`round`] | `roundf` | exact: the same bits as `roundf` for every input |
+//! | [`wrap`] | `geometry::wrap_angle` | into [−π, π]; a − 2πk to within \|a\|·2·10⁻⁷ |
+//! | [`atan2`] | `atan2f` | ≤ 2·10⁻⁶ rad absolute |
+//! | [`max`], [`min`] | `f32::max`, `f32::min` | exact for numbers; NaN handling differs (documented) |
+//! | [`normal`] | [`Rng::normal`] | unit variance, Irwin-Hall(4) shape, a quarter of the cost |
+
+use crate::rng::Rng;
+use core::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+
+/// (sin x, cos x) in f32 arithmetic: three-part Cody-Waite reduction to [−π/4, π/4] and the
+/// minimax polynomials of Cephes' `sinf`/`cosf`. Absolute error below 3·10⁻⁷ for |x| ≤ 10³ and
+/// 10⁻⁶ for |x| ≤ 10⁴ (the reduction loses bits as |x| grows); |x| above 10⁵ is first wrapped
+/// into [−π, π]. Non-finite x gives (0, 1). About 40 instructions on a Cortex-M4F.
+///
+/// Not inlined (a hundred inlined copies cost 4 KB of flash); the per-particle loops use the
+/// inlined form.
+#[inline(never)]
+pub fn sin_cos(x: f32) -> (f32, f32) {
+    sin_cos_inline(x)
+}
+
+/// [`sin_cos`], inlined: for the loops that run it per particle.
+#[inline(always)]
+pub(crate) fn sin_cos_inline(x: f32) -> (f32, f32) {
+    // One test for the rare cases: large, infinite or NaN (NaN fails every comparison).
+    let small = x.abs() <= 1.0e5;
+    if !small {
+        return sin_cos_outside(x);
+    }
+    const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
+    // π/2 in three parts, the first two short enough that j times them is exact (Cephes).
+    const DP1: f32 = 1.570_312_5;
+    const DP2: f32 = 4.837_513e-4;
+    const DP3: f32 = 7.549_79e-8;
+    // |x| ≤ 10⁵: the nearest integer j to x·2/π fits an i32 (halves away from zero: at a tie
+    // either neighbour keeps |r| within the polynomials' range).
+    let q = x * TWO_OVER_PI;
+    let j = (q + if q < 0.0 { -0.5 } else { 0.5 }) as i32;
+    let jf = j as f32;
+    let r = ((x - jf * DP1) - jf * DP2) - jf * DP3;
+    let z = r * r;
+    let s = r + r * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
+    let c = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
+    // The quadrant, j mod 4: an odd one swaps sine and cosine, the upper two negate both.
+    let (s, c) = if j & 1 == 0 { (s, c) } else { (c, -s) };
+    if j & 2 == 0 { (s, c) } else { (-s, -c) }
+}
+
+#[cold]
+#[inline(never)]
+fn sin_cos_outside(x: f32) -> (f32, f32) {
+    if x.is_finite() {
+        sin_cos(wrap(x))
+    } else {
+        (0.0, 1.0)
+    }
+}
+
+/// √x, exact (IEEE 754, correctly rounded): NaN for negative x or NaN, as `libm::sqrtf`. On a
+/// Cortex-M4F (any ARM target with a hard-float FPU) it is the FPU's `VSQRT.F32`, one
+/// instruction; elsewhere `libm::sqrtf`, which gives the same bits.
+#[inline]
+pub fn sqrt(x: f32) -> f32 {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    {
+        vsqrt(x)
+    }
+    #[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
+    {
+        libm::sqrtf(x)
+    }
+}
+
+/// `VSQRT.F32` (the `sreg` register class needs the double-precision `vfp2` feature, which an
+/// M4F lacks, so the operand goes through a fixed register).
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[inline]
+#[allow(unsafe_code)]
+fn vsqrt(x: f32) -> f32 {
+    let bits: u32;
+    // SAFETY: three register-only instructions, no memory access, no flags: moves x into s15
+    // (declared clobbered), takes its square root there, and moves it back.
+    unsafe {
+        core::arch::asm!(
+            "vmov s15, {x}",
+            "vsqrt.f32 s15, s15",
+            "vmov {r}, s15",
+            x = in(reg) x.to_bits(),
+            r = out(reg) bits,
+            out("s15") _,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    f32::from_bits(bits)
+}
+
+/// The nearest integer, halves away from zero: the same bits as `libm::roundf` for every input
+/// (NaN, infinities and |x| ≥ 2²³, already integers, come back unchanged), in a truncating
+/// conversion and a compare instead of libm's bit manipulation.
+#[inline]
+pub fn round(x: f32) -> f32 {
+    // NaN fails the comparison too.
+    let fractional = x.abs() < 8_388_608.0;
+    if !fractional {
+        return x;
+    }
+    let t = x as i32 as f32; // exact truncation toward zero for |x| < 2²³
+    let frac = x - t; // exact
+    let r = if frac >= 0.5 {
+        t + 1.0
+    } else if frac <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    };
+    // roundf keeps the sign of zero: round(-0.3) = -0.
+    if r == 0.0 { 0.0f32.copysign(x) } else { r }
+}
+
+/// A finite angle wrapped into [−π, π] by subtracting the nearest multiple of 2π (one
+/// multiply and a [`round`]); NaN and infinities come back unchanged.
+#[inline]
+pub fn wrap(a: f32) -> f32 {
+    if (-PI..=PI).contains(&a) || !a.is_finite() {
+        return a;
+    }
+    let k = round(a * (1.0 / TAU));
+    (a - k * TAU).clamp(-PI, PI)
+}
+
+/// atan2(y, x) in (−π, π]: the octant reduction of Cephes' `atanf` (argument folded below
+/// tan(π/8)) and its degree-9 odd polynomial; absolute error below 2·10⁻⁶ rad. atan2(0, 0) = 0,
+/// and NaN in either argument gives NaN. Not inlined: no loop runs it per particle.
+#[inline(never)]
+pub fn atan2(y: f32, x: f32) -> f32 {
+    if y.is_nan() || x.is_nan() {
+        return f32::NAN;
+    }
+    let (ax, ay) = (x.abs(), y.abs());
+    if ax == 0.0 && ay == 0.0 {
+        return if x.is_sign_negative() {
+            PI.copysign(y)
+        } else {
+            0.0f32.copysign(y)
+        };
+    }
+    // The angle of (ax, ay) in [0, π/2]: a = atan(lo/hi), swapped when ay > ax.
+    let (lo, hi, swapped) = if ay > ax {
+        (ax, ay, true)
+    } else {
+        (ay, ax, false)
+    };
+    let a = if hi.is_infinite() {
+        if lo.is_infinite() { FRAC_PI_4 } else { 0.0 }
+    } else {
+        atan_unit(lo / hi)
+    };
+    let a = if swapped { FRAC_PI_2 - a } else { a };
+    let a = if x < 0.0 { PI - a } else { a };
+    a.copysign(y)
+}
+
+/// atan(t) for t in [0, 1] (Cephes `atanf`: folded to |z| ≤ tan(π/8) around 0 or π/4).
+#[inline]
+fn atan_unit(t: f32) -> f32 {
+    const TAN_PI_8: f32 = 0.414_213_57;
+    let (z, base) = if t > TAN_PI_8 {
+        ((t - 1.0) / (t + 1.0), FRAC_PI_4)
+    } else {
+        (t, 0.0)
+    };
+    let z2 = z * z;
+    let p = (((8.053_744_5e-2 * z2 - 1.387_768_5e-1) * z2 + 1.997_771_1e-1) * z2 - 3.333_295e-1)
+        * z2
+        * z
+        + z;
+    base + p
+}
+
+/// The larger of two numbers by one comparison (`f32::max` is a call of `fmaxf` on a
+/// Cortex-M4F). If either is NaN, the result is `b`: put the bound second, so that a NaN value
+/// gives the bound (`max(x, floor)` is `floor` for NaN x).
+#[inline]
+pub fn max(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
+}
+
+/// The smaller of two numbers by one comparison. If either is NaN, the result is `b`.
+#[inline]
+pub fn min(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+
+/// An approximately standard normal draw from a single 32-bit word: the sum of its four bytes
+/// (Irwin-Hall with n = 4, each uniform on 0..=255), centred and scaled to unit variance.
+/// Exact mean and variance, support ±3.45σ, about ten integer operations besides the
+/// generator: a quarter of [`Rng::normal`]'s cost, which draws four words.
+#[inline]
+pub fn normal(rng: &mut Rng) -> f32 {
+    let u = rng.next_u32();
+    // Byte sums, two at a time (SWAR): each 16-bit lane holds the sum of two bytes, ≤ 510.
+    let pairs = (u & 0x00ff_00ff) + ((u >> 8) & 0x00ff_00ff);
+    let sum = (pairs & 0xffff) + (pairs >> 16);
+    // Each byte: mean 127.5, variance (256² - 1)/12 = 5461.25; four: mean 510, variance 21845.
+    (sum as f32 - 510.0) * (1.0 / 147.800_54)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Arguments from -range to range, denser near zero.
+    fn sweep(range: f32, n: usize) -> impl Iterator<Item = f32> {
+        (0..=n).map(move |i| {
+            let u = i as f32 / n as f32 * 2.0 - 1.0;
+            range * u * u * u.signum()
+        })
+    }
+
+    #[test]
+    fn sin_cos_error_is_bounded() {
+        for (range, bound) in [(4.0f32, 2e-7f64), (1_000.0, 3e-7), (10_000.0, 1e-6)] {
+            let mut worst = 0.0f64;
+            for x in sweep(range, 400_000) {
+                let (s, c) = sin_cos(x);
+                let xd = x as f64;
+                worst = worst
+                    .max((s as f64 - xd.sin()).abs())
+                    .max((c as f64 - xd.cos()).abs());
+            }
+            assert!(worst < bound, "|x| <= {range}: worst error {worst}");
+        }
+        assert_eq!(sin_cos(f32::NAN), (0.0, 1.0));
+        assert_eq!(sin_cos(f32::INFINITY), (0.0, 1.0));
+        let (s, c) = sin_cos(3.0e30);
+        assert!(s.is_finite() && c.is_finite() && ((s * s + c * c) - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn sqrt_is_exact() {
+        for i in 0..200_000u32 {
+            let x = f32::from_bits(i.wrapping_mul(0x9e37_79b9) >> 1); // every exponent
+            assert_eq!(sqrt(x).to_bits(), libm::sqrtf(x).to_bits(), "{x}");
+            let y = i as f32 * 0.37;
+            assert_eq!(
+                sqrt(y).to_bits(),
+                ((y as f64).sqrt() as f32).to_bits(),
+                "{y}"
+            );
+        }
+        assert!(sqrt(-1.0).is_nan() && sqrt(f32::NAN).is_nan());
+        assert_eq!(sqrt(f32::INFINITY), f32::INFINITY);
+        assert_eq!(sqrt(-0.0).to_bits(), (-0.0f32).to_bits());
+    }
+
+    #[test]
+    fn round_is_roundf_bit_for_bit() {
+        let special = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            0.499_999_97,
+            -0.499_999_97,
+            8_388_607.5,
+            -8_388_607.5,
+            8_388_608.0,
+            1e30,
+            -1e30,
+            f32::MIN_POSITIVE,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        for x in special {
+            assert_eq!(round(x).to_bits(), libm::roundf(x).to_bits(), "{x}");
+        }
+        assert!(round(f32::NAN).is_nan());
+        for i in 0..400_000u32 {
+            let x = f32::from_bits(i.wrapping_mul(0x9e37_79b9));
+            if !x.is_nan() {
+                assert_eq!(round(x).to_bits(), libm::roundf(x).to_bits(), "{x}");
+            }
+        }
+        for x in sweep(10_000.0, 200_000) {
+            assert_eq!(round(x).to_bits(), libm::roundf(x).to_bits(), "{x}");
+        }
+    }
+
+    #[test]
+    fn wrap_lands_in_range_and_keeps_the_angle() {
+        for a in sweep(1.0e6, 200_000) {
+            let w = wrap(a);
+            assert!((-PI..=PI).contains(&w), "{a} -> {w}");
+            let turns = (a as f64 - w as f64) / core::f64::consts::TAU;
+            // A multiple of 2π, to the precision of a itself.
+            let tol = (a.abs() as f64 * 2e-7 + 1e-6) / core::f64::consts::TAU;
+            assert!((turns - turns.round()).abs() <= tol, "{a} -> {w}");
+        }
+        assert_eq!(wrap(1.0), 1.0);
+        assert!(wrap(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn atan2_error_is_bounded() {
+        let mut worst = 0.0f64;
+        for i in 0..=2_000 {
+            let phi = -PI + TAU * i as f32 / 2_000.0;
+            let (s, c) = (phi as f64).sin_cos();
+            for r in [1e-20f64, 1e-3, 1.0, 7.5, 1e4, 1e20] {
+                let (y, x) = ((r * s) as f32, (r * c) as f32);
+                let want = (y as f64).atan2(x as f64);
+                worst = worst.max((atan2(y, x) as f64 - want).abs());
+            }
+        }
+        assert!(worst < 2e-6, "worst error {worst}");
+        assert_eq!(atan2(0.0, 0.0), 0.0);
+        assert_eq!(atan2(0.0, -1.0), PI);
+        assert_eq!(atan2(-0.0, -1.0), -PI);
+        assert_eq!(atan2(1.0, 0.0), FRAC_PI_2);
+        assert_eq!(atan2(f32::INFINITY, f32::INFINITY), FRAC_PI_4);
+        assert!(atan2(f32::NAN, 1.0).is_nan());
+    }
+
+    #[test]
+    fn max_and_min_are_exact_with_nan_giving_the_second() {
+        assert_eq!(max(1.0, 2.0), 2.0);
+        assert_eq!(max(3.0, 2.0), 3.0);
+        assert_eq!(min(1.0, 2.0), 1.0);
+        assert_eq!(max(f32::NAN, 0.01), 0.01);
+        assert_eq!(min(f32::NAN, 5.0), 5.0);
+    }
+
+    #[test]
+    fn normal_has_unit_moments() {
+        let mut r = Rng::new(11);
+        let n = 200_000;
+        let (mut s1, mut s2, mut s4) = (0.0f64, 0.0f64, 0.0f64);
+        for _ in 0..n {
+            let x = normal(&mut r) as f64;
+            s1 += x;
+            s2 += x * x;
+            s4 += x * x * x * x;
+        }
+        let mean = s1 / n as f64;
+        let var = s2 / n as f64 - mean * mean;
+        let kurt = s4 / n as f64;
+        assert!(mean.abs() < 0.01, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.015, "variance {var}");
+        // Irwin-Hall(4) has kurtosis 3 - 6/(5·4) = 2.7: close to a Gaussian's 3.
+        assert!((kurt - 2.7).abs() < 0.05, "kurtosis {kurt}");
+    }
+}
