@@ -444,7 +444,7 @@ impl<const N: usize> Controller<N> {
                 if self.filter.predict(&odometry).is_err() {
                     self.stats.odometry_refused = self.stats.odometry_refused.saturating_add(1);
                 }
-                self.filter.estimate().pose.theta
+                self.filter.mean_heading()
             }
         };
         let secs = dt.secs_f32();

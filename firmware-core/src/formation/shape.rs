@@ -414,6 +414,11 @@ fn centre(offsets: &mut [Vec2]) {
 
 /// Front to back, then left to right, compared at 0.1 mm so that rounding noise cannot reorder
 /// places of the same row.
+///
+/// An insertion sort (n ≤ [`MAX_ROBOTS`], once per formation): core's `sort_unstable_by_key`
+/// inlines the key into a sorting network for every comparison, some 60 KB of flash on a
+/// Cortex-M4F. Places closer than 0.1 mm are refused by `validate` anyway, so ties never decide
+/// an order.
 fn reading_order(offsets: &mut [Vec2]) {
     let key = |f: &Vec2| {
         (
@@ -421,7 +426,13 @@ fn reading_order(offsets: &mut [Vec2]) {
             -crate::fastmath::round(f.y * 1e4) as i64,
         )
     };
-    offsets.sort_unstable_by_key(key);
+    for i in 1..offsets.len() {
+        let mut j = i;
+        while j > 0 && key(&offsets[j]) < key(&offsets[j - 1]) {
+            offsets.swap(j, j - 1);
+            j -= 1;
+        }
+    }
 }
 
 fn validate(offsets: &[Vec2]) -> Result<(), FormationError> {

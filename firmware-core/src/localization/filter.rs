@@ -672,10 +672,12 @@ impl<const N: usize> ParticleFilter<N> {
         // The along/across noise, expressed in the body frame.
         let (ax, ay) = (ux * sigma_along, uy * sigma_along);
         let (cx, cy) = (-uy * sigma_across, ux * sigma_across);
+        // The generator in a local, so that its state stays in registers through the loop.
+        let mut rng = self.rng.clone();
         for p in self.particles.iter_mut() {
-            let n_along = fastmath::normal(&mut self.rng);
-            let n_across = fastmath::normal(&mut self.rng);
-            let n_rot = fastmath::normal(&mut self.rng);
+            let n_along = fastmath::normal(&mut rng);
+            let n_across = fastmath::normal(&mut rng);
+            let n_rot = fastmath::normal(&mut rng);
             let bx = dx + ax * n_along + cx * n_across;
             let by = dy + ay * n_along + cy * n_across;
             p.x += p.cos * bx - p.sin * by;
@@ -685,6 +687,7 @@ impl<const N: usize> ParticleFilter<N> {
             p.sin = s;
             p.cos = c;
         }
+        self.rng = rng;
         Ok(())
     }
 
@@ -1033,6 +1036,17 @@ impl<const N: usize> ParticleFilter<N> {
         for p in self.particles.iter_mut() {
             p.weight = w;
         }
+    }
+
+    /// The circular mean of the particles' headings: the heading of [`Self::estimate`], in one
+    /// pass over the particles instead of two.
+    pub fn mean_heading(&self) -> f32 {
+        let (mut s, mut c) = (0.0f32, 0.0f32);
+        for p in &self.particles {
+            s += p.weight * p.sin;
+            c += p.weight * p.cos;
+        }
+        fastmath::atan2(s, c)
     }
 
     /// The weighted mean pose (circular mean of the headings) and the position covariance.
