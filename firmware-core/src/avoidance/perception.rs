@@ -250,7 +250,8 @@ fn emit_cluster(
     // Width: the larger of the end-to-end chord and the farthest point from the first.
     let mut width2 = super::geom::norm2(last - first);
     for &q in pts {
-        width2 = width2.max(super::geom::norm2(q - first));
+        // fastmath::max: no fmaxf call per point (a NaN distance keeps the running value).
+        width2 = crate::fastmath::max(super::geom::norm2(q - first), width2);
     }
     if width2 <= p.max_circle_diameter * p.max_circle_diameter {
         emit_circle(pts, p, robot, out, report);
@@ -302,7 +303,7 @@ fn emit_circle(
     let centre = fit_circle_centre(pts, mean, robot, 0.5 * p.max_circle_diameter).unwrap_or(mean);
     let mut radius2 = 0.0f32;
     for &q in pts {
-        radius2 = radius2.max(super::geom::norm2(q - centre));
+        radius2 = crate::fastmath::max(super::geom::norm2(q - centre), radius2);
     }
     let radius = crate::fastmath::sqrt(radius2) + p.inflate.max(1e-3);
     match Obstacle::circle(ObstacleSource::Scan, centre, radius) {
@@ -423,8 +424,7 @@ pub fn detect_narrow_passage(
         // |across| ≤ 2 km (min_width ≤ 1 km): at most 2·10⁶ mm, times 16 well inside i32.
         let _ = pts.push((crate::fastmath::round(across * 1000.0) as i32) * 16 + slice);
     }
-    // core's unstable sort: in place, allocation-free.
-    pts.sort_unstable();
+    sort_words(&mut pts);
     // One pass over the returns in lateral order: each return bounds the free intervals of its
     // own slice and its two neighbours.
     #[derive(Clone, Copy)]
@@ -530,8 +530,41 @@ fn seen(scan: &RangeScan, pose: Pose, at: Vec2) -> Seen {
     }
 }
 
+/// Sorts the passage detector's words ascending: a Shell sort (Ciura's gaps), in place. At most
+/// [`MAX_SCAN_BEAMS`] words, and beams come in angular order, mostly near their place already;
+/// core's `sort_unstable` is no faster here and costs some 8 KB of flash on a Cortex-M4F.
+fn sort_words(v: &mut [i32]) {
+    for gap in [57, 23, 10, 4, 1] {
+        for i in gap..v.len() {
+            let x = v[i];
+            let mut j = i;
+            while j >= gap && v[j - gap] > x {
+                v[j] = v[j - gap];
+                j -= gap;
+            }
+            v[j] = x;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn words_sort_like_core() {
+        let mut rng = crate::rng::Rng::new(5);
+        for n in [0usize, 1, 2, 7, 58, 181] {
+            for _ in 0..20 {
+                let mut v: heapless::Vec<i32, 181> = (0..n)
+                    .map(|_| rng.next_u32() as i32 >> (rng.below(24) + 4))
+                    .collect();
+                let mut want = v.clone();
+                want.sort_unstable();
+                sort_words(&mut v);
+                assert_eq!(v, want);
+            }
+        }
+    }
+
     use super::*;
     use crate::avoidance::Shape;
     use proptest::prelude::*;
