@@ -14,12 +14,12 @@
 //! | [`sqrt`] | `sqrtf` | exact (IEEE, correctly rounded): `VSQRT.F32` on an FPU, `libm` elsewhere |
 //! | [`round`] | `roundf` | exact: the same bits as `roundf` for every input |
 //! | [`wrap`] | `geometry::wrap_angle` | into [−π, π]; a − 2πk to within \|a\|·2·10⁻⁷ |
-//! | [`atan2`] | `atan2f` | ≤ 2·10⁻⁶ rad absolute |
+//! | [`atan2`] | — | `libm::atan2f` itself: pure f32, about 90 instructions |
 //! | [`max`], [`min`] | `f32::max`, `f32::min` | exact for numbers; NaN handling differs (documented) |
 //! | [`normal`] | [`Rng::normal`] | unit variance, Irwin-Hall(4) shape, a quarter of the cost |
 
 use crate::rng::Rng;
-use core::f32::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+use core::f32::consts::{PI, TAU};
 
 /// (sin x, cos x) in f32 arithmetic: three-part Cody-Waite reduction to [−π/4, π/4] and the
 /// minimax polynomials of Cephes' `sinf`/`cosf`. Absolute error below 3·10⁻⁷ for |x| ≤ 10³ and
@@ -142,53 +142,12 @@ pub fn wrap(a: f32) -> f32 {
     (a - k * TAU).clamp(-PI, PI)
 }
 
-/// atan2(y, x) in (−π, π]: the octant reduction of Cephes' `atanf` (argument folded below
-/// tan(π/8)) and its degree-9 odd polynomial; absolute error below 2·10⁻⁶ rad. atan2(0, 0) = 0,
-/// and NaN in either argument gives NaN. Not inlined: no loop runs it per particle.
-#[inline(never)]
-pub fn atan2(y: f32, x: f32) -> f32 {
-    if y.is_nan() || x.is_nan() {
-        return f32::NAN;
-    }
-    let (ax, ay) = (x.abs(), y.abs());
-    if ax == 0.0 && ay == 0.0 {
-        return if x.is_sign_negative() {
-            PI.copysign(y)
-        } else {
-            0.0f32.copysign(y)
-        };
-    }
-    // The angle of (ax, ay) in [0, π/2]: a = atan(lo/hi), swapped when ay > ax.
-    let (lo, hi, swapped) = if ay > ax {
-        (ax, ay, true)
-    } else {
-        (ay, ax, false)
-    };
-    let a = if hi.is_infinite() {
-        if lo.is_infinite() { FRAC_PI_4 } else { 0.0 }
-    } else {
-        atan_unit(lo / hi)
-    };
-    let a = if swapped { FRAC_PI_2 - a } else { a };
-    let a = if x < 0.0 { PI - a } else { a };
-    a.copysign(y)
-}
-
-/// atan(t) for t in [0, 1] (Cephes `atanf`: folded to |z| ≤ tan(π/8) around 0 or π/4).
+/// atan2(y, x) in [−π, π]: `libm::atan2f`, which is pure f32 and about 90 instructions on a
+/// Cortex-M4F (measured; a polynomial of our own saved ten and cost accuracy), so the hot paths
+/// may call it; here so that every math call of the firmware goes through one module.
 #[inline]
-fn atan_unit(t: f32) -> f32 {
-    const TAN_PI_8: f32 = 0.414_213_57;
-    let (z, base) = if t > TAN_PI_8 {
-        ((t - 1.0) / (t + 1.0), FRAC_PI_4)
-    } else {
-        (t, 0.0)
-    };
-    let z2 = z * z;
-    let p = (((8.053_744_5e-2 * z2 - 1.387_768_5e-1) * z2 + 1.997_771_1e-1) * z2 - 3.333_295e-1)
-        * z2
-        * z
-        + z;
-    base + p
+pub fn atan2(y: f32, x: f32) -> f32 {
+    libm::atan2f(y, x)
 }
 
 /// The larger of two numbers by one comparison (`f32::max` is a call of `fmaxf` on a
@@ -315,27 +274,6 @@ mod tests {
         }
         assert_eq!(wrap(1.0), 1.0);
         assert!(wrap(f32::NAN).is_nan());
-    }
-
-    #[test]
-    fn atan2_error_is_bounded() {
-        let mut worst = 0.0f64;
-        for i in 0..=2_000 {
-            let phi = -PI + TAU * i as f32 / 2_000.0;
-            let (s, c) = (phi as f64).sin_cos();
-            for r in [1e-20f64, 1e-3, 1.0, 7.5, 1e4, 1e20] {
-                let (y, x) = ((r * s) as f32, (r * c) as f32);
-                let want = (y as f64).atan2(x as f64);
-                worst = worst.max((atan2(y, x) as f64 - want).abs());
-            }
-        }
-        assert!(worst < 2e-6, "worst error {worst}");
-        assert_eq!(atan2(0.0, 0.0), 0.0);
-        assert_eq!(atan2(0.0, -1.0), PI);
-        assert_eq!(atan2(-0.0, -1.0), -PI);
-        assert_eq!(atan2(1.0, 0.0), FRAC_PI_2);
-        assert_eq!(atan2(f32::INFINITY, f32::INFINITY), FRAC_PI_4);
-        assert!(atan2(f32::NAN, 1.0).is_nan());
     }
 
     #[test]
