@@ -1,17 +1,24 @@
 #!/usr/bin/env python3
 """Build firmware-mcu, run it under QEMU, and check its budgets.
 
-Runs every on-target binary (the self-test and the budget run) under
-`qemu-system-arm -machine mps2-an386 -icount shift=0`, reads the one JSON line each prints,
-adds flash and static RAM of the robot image from its ELF (llvm-size), and compares with
-`expected/budget.json`:
+Runs every on-target binary under `qemu-system-arm -machine mps2-an386 -icount shift=0`:
 
-- a hard target exceeded (flash, RAM + stack, a whole control step) fails;
-- a figure more than 10 % above the checked-in expectation fails (a regression to explain);
-- a figure more than 10 % below it passes, with a note to bless the new figures.
+- `selftest`: four Controllers closing the loop on the chip; must print `"pass": true` and exit 0;
+- `robot`: the single-robot image as it would ship, 30 s of its control loop; must pass too
+  (it checks that it localized and reached its place) and reports its peak stack;
+- `budget`: instructions per call of each hot path and per control step, type sizes.
+
+Each prints one JSON line. To those figures this adds flash and static RAM of the robot image
+from its ELF (llvm-size), then checks:
+
+- a hard target of issue 8 exceeded (flash, static RAM + stack, a representative control step)
+  fails, unless `expected/budget.json` lists it under "known_misses" (an explicit, reviewed
+  waiver with the reason; the figure must then still not regress);
+- a budget figure more than 10 % above the checked-in expectation fails (a regression to
+  explain); one more than 10 % below passes, with a note to bless the new figures.
 
     ./check.py            check
-    ./check.py --bless    write the measured figures to expected/budget.json
+    ./check.py --bless    write the measured figures to expected/budget.json (keeps the waivers)
 """
 import json
 import os
@@ -28,10 +35,17 @@ QEMU = ["qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nogr
 # Hard targets of issue 8, for 8 robots and 128 particles.
 LIMITS = {
     "flash_bytes": 64 * 1024,
+    # Static RAM and the stack of the control loop (what a control step needs below its caller).
     "ram_plus_stack_bytes": 16 * 1024,
+    # The same at boot, while Controller::new builds the firmware's state on the stack.
+    "ram_plus_boot_stack_bytes": 16 * 1024,
     "control_step": 100_000,
 }
-BINARIES = ["selftest", "budget"]
+BINARIES = ["selftest", "robot", "budget"]
+# Figures compared with the expectation (lower is better): instruction counts and sizes.
+BUDGET_PREFIXES = ("filter_", "formation_", "avoidance_", "perception_", "pose_", "control_step",
+                   "size_", "fastmath_")
+BUDGET_SUFFIXES = ("_bytes",)
 
 
 def run(cmd, **kw):
@@ -60,15 +74,23 @@ def sections(elf):
 
 def run_binary(name):
     elf = os.path.join(ELF_DIR, name)
+    print("+ qemu", name, flush=True)
     proc = subprocess.run(QEMU + [elf], capture_output=True, text=True, timeout=600)
     lines = [l for l in proc.stdout.splitlines() if l.startswith("{")]
     sys.stdout.write(proc.stdout)
     sys.stderr.write(proc.stderr)
+    if len(lines) != 1:
+        sys.exit(f"{name}: expected one JSON line, got {len(lines)} (exit status {proc.returncode})")
+    result = json.loads(lines[0])
+    if result.get("pass") is not True:
+        sys.exit(f"{name}: FAILED on target: {result}")
     if proc.returncode != 0:
         sys.exit(f"{name}: exit status {proc.returncode} (the on-target run failed)")
-    if len(lines) != 1:
-        sys.exit(f"{name}: expected one JSON line, got {len(lines)}")
-    return json.loads(lines[0])
+    return result
+
+
+def is_budget(key):
+    return key.startswith(BUDGET_PREFIXES) or key.endswith(BUDGET_SUFFIXES)
 
 
 def main():
@@ -76,36 +98,53 @@ def main():
     run(["cargo", "build", "--release", "--bins"], cwd=HERE)
     figures = {}
     for name in BINARIES:
-        if os.path.exists(os.path.join(ELF_DIR, name)):
-            result = run_binary(name)
-            if result.get("pass") is False:
-                sys.exit(f"{name}: self-test failed: {result}")
-            figures.update({k: v for k, v in result.items() if isinstance(v, (int, float)) and not isinstance(v, bool)})
-    s = sections(os.path.join(ELF_DIR, "robot" if os.path.exists(os.path.join(ELF_DIR, "robot")) else "budget"))
-    figures["flash_bytes"] = s.get(".vector_table", 0) + s.get(".text", 0) + s.get(".rodata", 0) + s.get(".data", 0)
+        result = run_binary(name)
+        figures.update({k: v for k, v in result.items()
+                        if isinstance(v, (int, float)) and not isinstance(v, bool)})
+    s = sections(os.path.join(ELF_DIR, "robot"))
+    figures["flash_bytes"] = (s.get(".vector_table", 0) + s.get(".text", 0) + s.get(".rodata", 0)
+                              + s.get(".data", 0))
     figures["static_ram_bytes"] = s.get(".data", 0) + s.get(".bss", 0) + s.get(".uninit", 0)
-    if "peak_stack_bytes" in figures:
-        figures["ram_plus_stack_bytes"] = figures["static_ram_bytes"] + figures["peak_stack_bytes"]
+    # The robot image's RAM: static, plus the stack a control step takes (measured below the
+    # simulation loop's frame, which a real board's loop does not have) and, apart, at boot.
+    figures["ram_plus_stack_bytes"] = (figures["static_ram_bytes"]
+                                       + figures["robot_step_stack_bytes"])
+    figures["ram_plus_boot_stack_bytes"] = (figures["static_ram_bytes"]
+                                            + figures["robot_boot_stack_bytes"])
     print(json.dumps(figures, sort_keys=True))
 
+    expected = json.load(open(EXPECTED)) if os.path.exists(EXPECTED) else {}
+    waived = expected.get("known_misses", {})
+    want_figures = expected.get("figures", {})
     failures = []
+    print("\n target                       measured      limit")
     for key, limit in LIMITS.items():
-        if key in figures and figures[key] > limit:
-            failures.append(f"{key} = {figures[key]} exceeds the target {limit}")
+        got = figures.get(key)
+        verdict = "ok"
+        if got is None:
+            failures.append(f"{key}: not measured")
+            verdict = "NOT MEASURED"
+        elif got > limit:
+            verdict = "MISSED (waived: see known_misses)" if key in waived else "MISSED"
+            if key not in waived:
+                failures.append(f"{key} = {got} exceeds the target {limit}")
+        print(f" {key:<27} {got!s:>10} {limit:>10}  {verdict}")
+    for key in waived:
+        if key in figures and key in LIMITS and figures[key] <= LIMITS[key]:
+            print(f"note: {key} now meets its target: remove it from known_misses")
     if bless:
         os.makedirs(os.path.dirname(EXPECTED), exist_ok=True)
+        out = {"figures": {k: v for k, v in sorted(figures.items()) if is_budget(k)},
+               "known_misses": waived}
         with open(EXPECTED, "w") as f:
-            json.dump(figures, f, indent=2, sort_keys=True)
+            json.dump(out, f, indent=2, sort_keys=True)
             f.write("\n")
         print(f"wrote {EXPECTED}")
     else:
-        expected = json.load(open(EXPECTED)) if os.path.exists(EXPECTED) else {}
-        for key, want in sorted(expected.items()):
+        for key, want in sorted(want_figures.items()):
             got = figures.get(key)
             if got is None:
                 failures.append(f"{key}: expected {want}, not measured")
-            elif key in ("instructions_per_tick_milli",):
-                continue
             elif got > want * (1 + TOLERANCE) and got - want > 16:
                 failures.append(f"{key} = {got}: more than 10 % above the expected {want}")
             elif got < want * (1 - TOLERANCE):

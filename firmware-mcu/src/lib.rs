@@ -1,4 +1,9 @@
-//! What the firmware binaries share: instruction counting, stack painting, semihosting output.
+//! What the firmware binaries share: the board's devices (ports of an on-chip world), the team
+//! they fly, instruction counting and stack painting, and one-line JSON reports over semihosting.
 #![no_std]
 
+pub mod board;
 pub mod measure;
+pub mod report;
+pub mod team;
+pub mod world;

@@ -63,6 +63,53 @@ pub fn instructions<F: FnMut()>(per_tick_milli: u32, calls: u32, mut f: F) -> u3
     (ticks * per_tick_milli as u64 / 1000 / calls.max(1) as u64) as u32
 }
 
+/// A calibrated instruction counter.
+#[derive(Debug, Clone, Copy)]
+pub struct Counter {
+    per_tick_milli: u32,
+    overhead: u32,
+}
+
+impl Counter {
+    /// Starts SysTick, calibrates it, and measures the cost of a reading (subtracted from every
+    /// count).
+    pub fn new(syst: &mut SYST) -> Self {
+        start_counter(syst);
+        let per_tick_milli = calibrate();
+        let mut c = Self {
+            per_tick_milli,
+            overhead: 0,
+        };
+        let mut least = u32::MAX;
+        for _ in 0..8 {
+            least = least.min(c.count(|| ()).0);
+        }
+        c.overhead = least;
+        c
+    }
+
+    /// Instructions per SysTick tick, times 1000.
+    pub fn per_tick_milli(&self) -> u32 {
+        self.per_tick_milli
+    }
+
+    /// The instructions one call of `f` takes (resolution: one tick, 40 instructions on the
+    /// mps2-an386), and what it returned.
+    #[inline(never)]
+    pub fn count<R>(&self, f: impl FnOnce() -> R) -> (u32, R) {
+        let t0 = now();
+        let r = core::hint::black_box(f());
+        let t1 = now();
+        let n = (elapsed(t0, t1) as u64 * self.per_tick_milli as u64 / 1000) as u32;
+        (n.saturating_sub(self.overhead), r)
+    }
+
+    /// The mean instructions of `calls` calls of `f`.
+    pub fn mean(&self, calls: u32, f: impl FnMut()) -> u32 {
+        instructions(self.per_tick_milli, calls, f)
+    }
+}
+
 unsafe extern "C" {
     static mut __sheap: u32;
     static _stack_start: u32;
@@ -92,12 +139,19 @@ pub fn peak_stack() -> u32 {
     #[allow(unsafe_code)]
     unsafe {
         let top = core::ptr::addr_of!(_stack_start) as usize;
-        let mut p = core::ptr::addr_of!(__sheap) as *const u32;
+        let mut p = core::ptr::addr_of!(__sheap);
         while (p as usize) < top && p.read_volatile() == PAINT {
             p = p.add(1);
         }
         (top - p as usize) as u32
     }
+}
+
+/// How deep the stack is now, in bytes below its top.
+#[inline(always)]
+pub fn stack_depth() -> u32 {
+    let sp = cortex_m::register::msp::read() as usize;
+    (core::ptr::addr_of!(_stack_start) as usize).saturating_sub(sp) as u32
 }
 
 /// Static RAM in use: `.data` + `.bss`, from the linker's symbols.
@@ -108,4 +162,16 @@ pub fn static_ram() -> u32 {
     }
     // Taking the addresses of linker symbols, never reading them, is safe.
     (core::ptr::addr_of!(__sheap) as usize - core::ptr::addr_of!(__sdata) as usize) as u32
+}
+
+/// Marks the start of a window for `tools/profile.py --window` (a call it sees in QEMU's log).
+#[inline(never)]
+pub fn profile_start() {
+    core::hint::black_box(0x5747_u32);
+}
+
+/// Marks the end of a profile window.
+#[inline(never)]
+pub fn profile_stop() {
+    core::hint::black_box(0x5709_u32);
 }
