@@ -2,7 +2,7 @@
 //!
 //! On a Cortex-M4F, `libm`'s f32 functions are not what their names suggest: `sinf`/`cosf`
 //! reduce and evaluate in f64, which the single-precision FPU emulates in software (measured
-//! under QEMU: about 1240 instructions a call), `sqrtf` is an integer routine although the FPU
+//! under QEMU: about 1300 instructions a call), `sqrtf` is an integer routine although the FPU
 //! has `VSQRT.F32`, `roundf` and `floorf` are bit manipulations that LTO inlines by the dozen, and
 //! `f32::max`/`f32::min` become calls of `fmaxf`/`fminf` (FPv4 has no `VMAXNM`). The functions
 //! here are what the firmware uses instead; each states its error bound, and the tests below
