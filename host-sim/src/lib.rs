@@ -1,6 +1,11 @@
 //! hetform's host simulator, as a library: the binary `host-sim` is a thin CLI over these
 //! modules, and the integration tests call them directly.
 
+pub mod bench;
 pub mod mrclam;
+pub mod paper;
+pub mod plot;
+pub mod run;
 pub mod scenario;
+pub mod sim;
 pub mod world;
