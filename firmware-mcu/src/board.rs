@@ -8,7 +8,7 @@
 //! section). Ports never fail: fault injection is hal-mock's job on the host.
 
 use core::convert::Infallible;
-use firmware_core::config::{MAX_FRAMES_PER_STEP, MAX_SIGHTINGS};
+use firmware_core::config::{MAX_FRAMES_PER_STEP, MAX_SCAN_BEAMS, MAX_SIGHTINGS};
 use firmware_core::controller::{MAX_TX_PER_STEP, RadioPayload};
 use firmware_core::hal::{Camera, Drive, Odometer, Radio, RangeSensor};
 use firmware_core::motion::BodyCommand;
@@ -85,21 +85,37 @@ impl Camera for CameraPort {
     }
 }
 
-/// A laser port: the newest scan, until read.
-#[derive(Debug)]
+/// A laser port: the newest scan, until read, in whole millimetres (as laser rangefinders
+/// report them; half the RAM of the `f32` ranges the firmware reads).
+#[derive(Debug, Default)]
 pub struct RangePort {
-    /// The scan the world rendered.
-    pub scan: RangeScan,
-    /// Whether it has not been read yet.
-    pub fresh: bool,
+    angle_min: f32,
+    angle_increment: f32,
+    max_range: f32,
+    ranges_mm: heapless::Vec<u16, MAX_SCAN_BEAMS>,
+    fresh: bool,
 }
 
-impl Default for RangePort {
-    fn default() -> Self {
-        Self {
-            scan: RangeScan::new(0.0, 0.0, 0.0),
-            fresh: false,
+/// A return the port cannot hold (NaN, negative, beyond 65.5 m): read back as NaN.
+const NO_RETURN: u16 = u16::MAX;
+
+impl RangePort {
+    /// Takes a new scan (rounded to millimetres).
+    pub fn load(&mut self, scan: &RangeScan) {
+        self.angle_min = scan.angle_min;
+        self.angle_increment = scan.angle_increment;
+        self.max_range = scan.max_range;
+        self.ranges_mm.clear();
+        for &r in &scan.ranges {
+            let mm = r * 1000.0 + 0.5;
+            let code = if mm >= 0.0 && mm < NO_RETURN as f32 {
+                mm as u16
+            } else {
+                NO_RETURN
+            };
+            let _ = self.ranges_mm.push(code);
         }
+        self.fresh = true;
     }
 }
 
@@ -111,7 +127,15 @@ impl RangeSensor for RangePort {
             return Ok(false);
         }
         self.fresh = false;
-        out.clone_from(&self.scan);
+        *out = RangeScan::new(self.angle_min, self.angle_increment, self.max_range);
+        for &mm in &self.ranges_mm {
+            let r = if mm == NO_RETURN {
+                f32::NAN
+            } else {
+                mm as f32 * 1e-3
+            };
+            let _ = out.ranges.push(r);
+        }
         Ok(true)
     }
 }

@@ -120,8 +120,9 @@ impl<const R: usize> World<R> {
         self.sightings(i, &mut frame);
         r.camera.frame = Some(frame);
         if with_scan {
-            self.scan(i, &mut r.range.scan);
-            r.range.fresh = true;
+            let mut scan = RangeScan::new(0.0, 0.0, 0.0);
+            self.scan(i, &mut scan);
+            r.range.load(&scan);
         }
     }
 

@@ -60,11 +60,7 @@ const TRACK_DEPENDENT_M: f32 = 0.3;
 fn main() -> ! {
     let mut runners: heapless::Vec<PortRunner<PARTICLES>, TEAM> = heapless::Vec::new();
     for (i, (&role, &start)) in ROLES.iter().zip(STARTS.iter()).enumerate() {
-        // The leader's laser sees its teammates: without a route to say which way the team
-        // goes, it reads the gaps between them as a narrow passage ahead and switches the team
-        // to single file, for good (no robot ever gets past the "passage"). The self-test flies
-        // the square, so passage detection is off here (the robot image and the budgets run it).
-        let Some(r) = team::runner_with(i as u8, role, start, |c| c.passage.detect = false) else {
+        let Some(r) = team::runner(i as u8, role, start) else {
             exit(false)
         };
         if runners.push(r).is_err() {
