@@ -12,6 +12,9 @@
 //! - the filters track: every robot's estimate within 0.15 m (independent) or 0.3 m (dependent)
 //!   of its true position through the last 5 s;
 //! - no two bodies ever touched (centres at least two body radii apart);
+//! - every robot has the same formation in force, still the square (the independents' lasers
+//!   and passage detection are on: teammates seen by a laser must not read as a narrow
+//!   passage), and puts every robot on the same place;
 //!
 //! and prints one JSON line with `"pass"` and the figures; the exit status says pass or fail.
 #![no_std]
