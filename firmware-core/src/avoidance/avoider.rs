@@ -16,7 +16,9 @@
 //!    (the free velocity minus the obstacle's velocity, followed until the goal is reached) comes
 //!    closer to its core (centre or wall line) than its radius r, and actually approaches it. A
 //!    second pass checks the velocity the fields produced the same way over the look-ahead
-//!    distance, so that following one cycle does not run into another obstacle's.
+//!    distance, so that following one cycle does not run into another obstacle's; no longer,
+//!    though, than the robot needs to reach the goal at the free speed: what lies beyond the goal
+//!    is not on its way (in a column the teammate ahead always is, a formation's spacing away).
 //! 3. **Leaving.** An engaged obstacle is left once the straight path to the goal clears it:
 //!    either it passes it at r·(1 + h) or more, or it leads away from it by more than the angle δ
 //!    (the robot is past the tangent point). Distance along a straight line to a convex set is
@@ -602,6 +604,11 @@ impl Avoider {
         let (mut desired, mut gov) = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
 
         // Rule 2, second pass: does following the field run into another cycle?
+        let to_goal_time = if free_speed > 0.0 {
+            dist / free_speed
+        } else {
+            0.0
+        };
         for _ in 0..2 {
             let mut added = false;
             for (w, o) in work.iter_mut().zip(obs) {
@@ -613,7 +620,10 @@ impl Avoider {
                 if speed <= 1e-6 {
                     continue;
                 }
-                let path = PathTest::new(p, rel, speed, prm.lookahead / speed, w, o);
+                // No farther than the look-ahead, nor for longer than the robot needs to reach
+                // the goal: what lies beyond the goal is not on the way.
+                let horizon = (prm.lookahead / speed).min(to_goal_time);
+                let path = PathTest::new(p, rel, speed, horizon, w, o);
                 if path.enters(w.r, w.d) {
                     w.engaged = true;
                     added = true;

@@ -8,7 +8,8 @@
 //! - the output follows eq. 5 / eq. 8 in the obstacle's moving frame: for one moving obstacle, the
 //!   relative velocity is parallel to f(p − c), so the relative V̇ has the sign of 2ργ(r² − V)V;
 //!   for a wall, f is taken at the nearest point and keeps the same structure;
-//! - the chosen sense is kept (hysteresis) and stuck is latched until the goal moves.
+//! - the chosen sense is kept (hysteresis) and stuck is latched until the goal moves;
+//! - what lies beyond the goal is not avoided.
 
 use super::*;
 use crate::geometry::{Pose, Vec2};
@@ -342,6 +343,79 @@ fn arrives_and_reports_a_blocked_goal() {
         &obs,
     );
     assert_eq!(s, Steer::Stuck(StuckReason::GoalBlocked));
+}
+
+/// The corridor of the wall-travel regression (walls at y = ±1.75 from x = 0 to 28).
+fn corridor_walls() -> [Obstacle; 2] {
+    let wall = |id, y| {
+        Obstacle::segment(
+            ObstacleSource::Map(id),
+            Vec2::new(0.0, y),
+            Vec2::new(28.0, y),
+            0.01,
+        )
+        .unwrap()
+    };
+    [wall(0, 1.75), wall(1, -1.75)]
+}
+
+fn teammate(id: u8, x: f32, y: f32, r: f32, v: Vec2) -> Obstacle {
+    Obstacle::circle(
+        ObstacleSource::Teammate(protocol::RobotId(id)),
+        Vec2::new(x, y),
+        r,
+    )
+    .unwrap()
+    .with_velocity(v)
+    .unwrap()
+}
+
+#[test]
+fn a_teammate_beyond_the_goal_is_not_on_the_way() {
+    // The state of a legged robot in a column travelling 0.75 m from a wall (recorded from
+    // host-sim): its target 0.24 m ahead, the teammate ahead 1.36 m away drifting back at
+    // 0.09 m/s. Looking a full look-ahead along its velocity, the relative path reached the
+    // teammate's cycle 1 m ahead, past the goal; the teammate is one cluster with the wall, which
+    // the road rule rounded counter-clockwise: backward along the wall at 0.27 m/s.
+    let prm = AvoiderParams {
+        robot_radius: 0.15,
+        cruise_speed: 0.27,
+        ..AvoiderParams::default()
+    };
+    let [upper, lower] = corridor_walls();
+    let mate = teammate(2, 10.275, -1.101, 0.15, Vec2::new(-0.088, 0.023));
+    let obs = store(&[upper, lower, mate]);
+    let pose = Pose::new(8.916, -1.098, -0.08);
+    let velocity = Vec2::new(0.005, 0.006);
+    let goal = Vec2::new(9.151, -1.088);
+    let mut av = Avoider::new_checked(prm).unwrap();
+    let s = av.steer(Instant::ZERO, pose, velocity, goal, &obs);
+    let Steer::Free { velocity: v } = s else {
+        panic!("{s:?}")
+    };
+    let to_goal = (goal - pose.position()).normalize();
+    assert!(v.dot(&to_goal) > 0.99 * v.norm() && v.norm() > 0.2, "{v:?}");
+
+    // The same teammate between the robot and its goal is avoided, of course (in open space
+    // here; by the wall, see `a_teammate_by_a_wall_is_passed_on_the_free_side`).
+    let mut av = Avoider::new_checked(prm).unwrap();
+    let s = av.steer(
+        Instant::ZERO,
+        pose,
+        velocity,
+        Vec2::new(12.0, -1.1),
+        &store(&[mate]),
+    );
+    assert!(
+        matches!(
+            s,
+            Steer::Avoiding {
+                governing: ObstacleSource::Teammate(_),
+                ..
+            }
+        ),
+        "{s:?}"
+    );
 }
 
 #[test]
