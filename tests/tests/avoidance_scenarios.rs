@@ -5,7 +5,8 @@
 //!   (obstacle radius + robot radius + safety margin) and reaches the goal, for wheeled and
 //!   legged bodies, whatever side the obstacle is offset to; it never changes its sense of rotation
 //!   round an obstacle (no chattering).
-//! - Two robots meeting head-on pass without touching, and both arrive.
+//! - Two robots meeting head-on pass without touching, and both arrive; also beside a wall, and
+//!   overtaking a teammate parked by it.
 //! - Walls: a corridor with an obstacle, a wall across the way.
 //! - A goal it cannot reach is reported, never silently circled.
 
@@ -145,6 +146,75 @@ fn crossing_robots_do_not_touch() {
         assert!(r.min_robot_gap > 0.0, "gap {}", r.min_robot_gap);
     }
     println!("crossing: least gap {:.3} m", w.robots[0].min_robot_gap);
+}
+
+/// Two teammates 0.75 m from a corridor wall, each within one cluster with it (the robot cannot
+/// pass between a teammate and the wall), meeting head-on or one overtaking the other parked on
+/// its way, by either wall, wheeled and legged: both arrive without touching, each keeping its
+/// margin from the walls and the other. The road rule (teammates rounded counter-clockwise) does
+/// not hold for a cluster with a wall in it: by the lower wall counter-clockwise is backward along
+/// the wall, which carried the robot to and fro until it reported stuck. A robot may change its
+/// sense once, when the teammate it rounds leaves the wall's cluster and the road rule takes over
+/// (head-on, both first turn to the free side).
+#[test]
+fn teammates_by_a_wall_pass_each_other() {
+    for legged in [false, true] {
+        for side in [-1.0f32, 1.0] {
+            for overtaking in [false, true] {
+                let walls = vec![
+                    wall(0, (-10.0, 1.75), (10.0, 1.75), 0.01),
+                    wall(1, (-10.0, -1.75), (10.0, -1.75), 0.01),
+                ];
+                let mut w = World::new(walls);
+                let y = side * 1.0;
+                let make = |pose: Pose, goal: Vec2| {
+                    if legged {
+                        Robot::legged(pose, goal)
+                    } else {
+                        Robot::wheeled(pose, goal)
+                    }
+                };
+                w.robots
+                    .push(make(Pose::new(-4.0, y, 0.0), Vec2::new(5.0, y)));
+                w.robots.push(if overtaking {
+                    // Parks 1.5 m ahead, on the other's way.
+                    make(Pose::new(-2.5, y, 0.0), Vec2::new(2.0, y))
+                } else {
+                    make(Pose::new(4.0, y, std::f32::consts::PI), Vec2::new(-5.0, y))
+                });
+                w.run(secs(120));
+                let case = format!("legged {legged}, wall side {side}, overtaking {overtaking}");
+                for (i, r) in w.robots.iter().enumerate() {
+                    assert_eq!(r.outcome, Some(Outcome::Arrived), "{case}: robot {i}");
+                    assert!(
+                        r.min_clearance >= MARGIN,
+                        "{case}: robot {i}, wall clearance {}",
+                        r.min_clearance
+                    );
+                    assert!(r.sense_flips() <= 1, "{case}: robot {i}: {:?}", r.senses);
+                    // No detour: a robot carried along a wall the wrong way travels far more.
+                    let straight = (r.goal - r.start).norm();
+                    assert!(
+                        r.path_length < 1.15 * straight,
+                        "{case}: robot {i} travelled {:.2} m for {straight:.2} m",
+                        r.path_length
+                    );
+                }
+                assert!(
+                    w.robots[0].min_robot_gap >= MARGIN,
+                    "{case}: gap {}",
+                    w.robots[0].min_robot_gap
+                );
+                println!(
+                    "{case}: least gap {:.3} m, wall clearance {:.3} m, path ratios {:.3} {:.3}",
+                    w.robots[0].min_robot_gap,
+                    w.robots[0].min_clearance.min(w.robots[1].min_clearance),
+                    w.robots[0].path_length / (w.robots[0].goal - w.robots[0].start).norm(),
+                    w.robots[1].path_length / (w.robots[1].goal - w.robots[1].start).norm(),
+                );
+            }
+        }
+    }
 }
 
 #[test]

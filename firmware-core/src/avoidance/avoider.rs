@@ -38,7 +38,13 @@
 //!    between the two senses. The road rule overrides all this: a cluster with a teammate in it is
 //!    always rounded counter-clockwise. Teammates avoid each other at the same time; in opposite
 //!    senses their fields would carry both the same way side by side without end, in the same
-//!    sense they revolve about each other and part.
+//!    sense they revolve about each other and part. Except where the cluster holds a wall (a
+//!    segment): a wall need not have a way round on both sides (a corridor's ends are out of
+//!    reach), and counter-clockwise round a wall on the robot's right runs backward along it,
+//!    without end; such a cluster (a teammate close to a wall) gets the side the geometry gives,
+//!    the free one. A robot whose teammate leaves the wall's cluster may change its sense once,
+//!    to the road rule's (meeting head-on by a wall, both first turn to the free side; then one
+//!    of them passes on the wall's side).
 //! 5. **Combining.** Among the engaged obstacles the one whose cycle the robot is deepest in, the
 //!    least s = d − r, governs. Others within `blend_band` of it are blended in linearly, so the
 //!    command does not jump where two cycles meet. Each engaged obstacle contributes its velocity
@@ -861,12 +867,15 @@ impl Avoider {
             // The road rule: a cluster with a teammate in it is rounded counter-clockwise, by
             // every robot. Two robots avoiding each other in opposite senses would have fields
             // that carry both the same way, side by side, forever; in the same sense they
-            // revolve about each other and part.
-            let with_teammate = work.iter().zip(obs).any(|(w, o)| {
-                w.cluster == cluster && matches!(o.source(), ObstacleSource::Teammate(_))
-            });
+            // revolve about each other and part. Not a cluster with a wall in it: a wall may have
+            // no way round on one side (counter-clockwise round a wall on the right runs backward
+            // along it), so there the geometry decides.
+            let members = || work.iter().zip(obs).filter(|(w, _)| w.cluster == cluster);
+            let road_rule = members()
+                .any(|(_, o)| matches!(o.source(), ObstacleSource::Teammate(_)))
+                && !members().any(|(_, o)| matches!(o.shape(), Shape::Segment { .. }));
             let rotation = match given {
-                _ if with_teammate => Rotation::CounterClockwise,
+                _ if road_rule => Rotation::CounterClockwise,
                 Some(r) => r,
                 None => self.choose_rotation(work, obs, p, motion, cluster),
             };

@@ -9,7 +9,8 @@
 //!   relative velocity is parallel to f(p − c), so the relative V̇ has the sign of 2ργ(r² − V)V;
 //!   for a wall, f is taken at the nearest point and keeps the same structure;
 //! - the chosen sense is kept (hysteresis) and stuck is latched until the goal moves;
-//! - what lies beyond the goal is not avoided.
+//! - what lies beyond the goal is not avoided, and a teammate clustered with a wall is passed on
+//!   the free side (not backward along the wall).
 
 use super::*;
 use crate::geometry::{Pose, Vec2};
@@ -416,6 +417,64 @@ fn a_teammate_beyond_the_goal_is_not_on_the_way() {
         ),
         "{s:?}"
     );
+}
+
+#[test]
+fn a_teammate_by_a_wall_is_passed_on_the_free_side() {
+    // A teammate parked 0.75 m from a wall, 1.3 m ahead on the robot's way: the robot cannot pass
+    // between them (one cluster). Counter-clockwise round that cluster (the road rule for
+    // teammates) is backward along the lower wall, so a cluster with a wall in it is passed on the
+    // side the geometry gives: by the lower wall clockwise, by the upper one counter-clockwise,
+    // both forward and away from the wall.
+    let walls = corridor_walls();
+    for (side, wall, expected) in [
+        (-1.0f32, walls[1], Rotation::Clockwise),
+        (1.0, walls[0], Rotation::CounterClockwise),
+    ] {
+        let y = side * 1.0;
+        let mate = teammate(1, 1.3, y, 0.25, Vec2::zeros());
+        let obs = store(&[wall, mate]);
+        let mut av = avoider();
+        let s = av.steer(
+            Instant::ZERO,
+            Pose::new(0.0, y, 0.0),
+            Vec2::new(0.3, 0.0),
+            Vec2::new(5.0, y),
+            &obs,
+        );
+        let Steer::Avoiding {
+            velocity, rotation, ..
+        } = s
+        else {
+            panic!("{s:?}")
+        };
+        assert_eq!(rotation, expected, "wall side {side}: {s:?}");
+        assert!(
+            velocity.x > 0.0 && velocity.y * side < 0.0,
+            "wall side {side}: {velocity:?}"
+        );
+        // Without the wall the teammate alone is rounded by the road rule, counter-clockwise, even
+        // where the smaller turn would be clockwise (the goal a little to the left).
+        let obs = store(&[mate]);
+        let mut av = avoider();
+        let s = av.steer(
+            Instant::ZERO,
+            Pose::new(0.0, y, 0.0),
+            Vec2::new(0.3, 0.0),
+            Vec2::new(5.0, y + 0.5),
+            &obs,
+        );
+        assert!(
+            matches!(
+                s,
+                Steer::Avoiding {
+                    rotation: Rotation::CounterClockwise,
+                    ..
+                }
+            ),
+            "{s:?}"
+        );
+    }
 }
 
 #[test]
