@@ -16,7 +16,9 @@
 //!    (the free velocity minus the obstacle's velocity, followed until the goal is reached) comes
 //!    closer to its core (centre or wall line) than its radius r, and actually approaches it. A
 //!    second pass checks the velocity the fields produced the same way over the look-ahead
-//!    distance, so that following one cycle does not run into another obstacle's.
+//!    distance, so that following one cycle does not run into another obstacle's; no longer,
+//!    though, than the robot needs to reach the goal at the free speed: what lies beyond the goal
+//!    is not on its way (in a column the teammate ahead always is, a formation's spacing away).
 //! 3. **Leaving.** An engaged obstacle is left once the straight path to the goal clears it:
 //!    either it passes it at r·(1 + h) or more, or it leads away from it by more than the angle δ
 //!    (the robot is past the tangent point). Distance along a straight line to a convex set is
@@ -36,7 +38,13 @@
 //!    between the two senses. The road rule overrides all this: a cluster with a teammate in it is
 //!    always rounded counter-clockwise. Teammates avoid each other at the same time; in opposite
 //!    senses their fields would carry both the same way side by side without end, in the same
-//!    sense they revolve about each other and part.
+//!    sense they revolve about each other and part. Except where the cluster holds a wall (a
+//!    segment): a wall need not have a way round on both sides (a corridor's ends are out of
+//!    reach), and counter-clockwise round a wall on the robot's right runs backward along it,
+//!    without end; such a cluster (a teammate close to a wall) gets the side the geometry gives,
+//!    the free one. A robot whose teammate leaves the wall's cluster may change its sense once,
+//!    to the road rule's (meeting head-on by a wall, both first turn to the free side; then one
+//!    of them passes on the wall's side).
 //! 5. **Combining.** Among the engaged obstacles the one whose cycle the robot is deepest in, the
 //!    least s = d − r, governs. Others within `blend_band` of it are blended in linearly, so the
 //!    command does not jump where two cycles meet. Each engaged obstacle contributes its velocity
@@ -603,6 +611,11 @@ impl Avoider {
         let (mut desired, mut gov) = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
 
         // Rule 2, second pass: does following the field run into another cycle?
+        let to_goal_time = if free_speed > 0.0 {
+            dist / free_speed
+        } else {
+            0.0
+        };
         for _ in 0..2 {
             let mut added = false;
             for (w, o) in work.iter_mut().zip(obs) {
@@ -614,7 +627,10 @@ impl Avoider {
                 if speed <= 1e-6 {
                     continue;
                 }
-                let path = PathTest::new(p, rel, speed, prm.lookahead / speed, w, o);
+                // No farther than the look-ahead, nor for longer than the robot needs to reach
+                // the goal: what lies beyond the goal is not on the way.
+                let horizon = (prm.lookahead / speed).min(to_goal_time);
+                let path = PathTest::new(p, rel, speed, horizon, w, o);
                 if path.enters(w.r, w.d) {
                     w.engaged = true;
                     added = true;
@@ -852,12 +868,15 @@ impl Avoider {
             // The road rule: a cluster with a teammate in it is rounded counter-clockwise, by
             // every robot. Two robots avoiding each other in opposite senses would have fields
             // that carry both the same way, side by side, forever; in the same sense they
-            // revolve about each other and part.
-            let with_teammate = work.iter().zip(obs).any(|(w, o)| {
-                w.cluster == cluster && matches!(o.source(), ObstacleSource::Teammate(_))
-            });
+            // revolve about each other and part. Not a cluster with a wall in it: a wall may have
+            // no way round on one side (counter-clockwise round a wall on the right runs backward
+            // along it), so there the geometry decides.
+            let members = || work.iter().zip(obs).filter(|(w, _)| w.cluster == cluster);
+            let road_rule = members()
+                .any(|(_, o)| matches!(o.source(), ObstacleSource::Teammate(_)))
+                && !members().any(|(_, o)| matches!(o.shape(), Shape::Segment { .. }));
             let rotation = match given {
-                _ if with_teammate => Rotation::CounterClockwise,
+                _ if road_rule => Rotation::CounterClockwise,
                 Some(r) => r,
                 None => self.choose_rotation(work, obs, p, motion, cluster),
             };
