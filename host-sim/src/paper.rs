@@ -114,6 +114,11 @@ fn time_to_f90(sim: &Simulation, tol: f64, hold: f64) -> Option<f64> {
     since.filter(|start| end - start >= hold.min(end - start))
 }
 
+/// How close to 90° F must come: 5° is what 0.1 m of position error does to the angle of a
+/// 2.1 m diagonal (atan(0.1/2.1) ≈ 2.7° each, two diagonals), the same 0.1 m the other
+/// experiments call converged.
+const F90_TOLERANCE_DEG: f64 = 5.0;
+
 fn diamond4(out: &Path, quiet: bool) -> anyhow::Result<Value> {
     let with = Scenario::parse(DIAMOND4)?;
     let mut without = with.clone();
@@ -137,7 +142,7 @@ fn diamond4(out: &Path, quiet: bool) -> anyhow::Result<Value> {
         results.push((
             key,
             json!({
-                "time_to_F90_s": opt(time_to_f90(&sim, 2.0, 10.0), 1),
+                "time_to_F90_s": opt(time_to_f90(&sim, F90_TOLERANCE_DEG, 10.0), 1),
                 "final_F_deg": opt(final_f, 2),
                 "final_formation_error_true_positions_m": opt(sim.metrics.series.last().and_then(|s| s.error_true), 3),
                 "collisions": sim.metrics.collisions,

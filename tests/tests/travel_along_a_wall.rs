@@ -14,10 +14,10 @@
 //! (eq. 10 from the current estimate) the whole team followed: it stalled at x ≈ 14 and drifted
 //! back for the rest of the run (400 s, 92 contacts).
 //!
-//! The run is the scenario's seed (10), deterministic. Not every seed passes, for a reason outside
-//! avoidance: with seeds 6 to 9 the dependent robot at the column's tail, which sees its teammates'
-//! markers nearly in line ahead, lets its lateral estimate drift by 0.6 m or more and walks into
-//! the wall it believes 0.75 m away.
+//! The run is the scenario's seed (10), deterministic. Its dependent robots take their pose from a
+//! tracker: with their own filter, the one at the column's tail, which sees its teammates' markers
+//! nearly in line ahead, lets its lateral estimate drift by 0.6 m or more on some seeds and walks
+//! into the wall it believes 0.75 m away, a localization matter this test does not isolate.
 
 use host_sim::scenario::Scenario;
 use host_sim::sim::Simulation;

@@ -187,8 +187,9 @@ pub struct ControllerConfig {
     pub control_period: Duration,
     /// A heartbeat older than this is no longer an obstacle.
     pub heartbeat_max_age: Duration,
-    /// Below this validity q the robot counts itself lost (Definition 1: q is how much its
-    /// localization can be trusted): it stops and looks round instead of driving on a wrong pose.
+    /// Below this validity q an independent robot counts itself lost (Definition 1: q is how
+    /// much its localization can be trusted): it stops and looks round instead of driving on a
+    /// wrong pose.
     pub lost_validity: f32,
     /// Above this q a lost robot is found again (hysteresis over `lost_validity`).
     pub found_validity: f32,

@@ -50,6 +50,11 @@ pub const SEQ_PER_SLOT: u32 = 32;
 /// How far beyond its safety circle a formation target is kept from a static obstacle, metres.
 const STATIC_COMFORT_M: f32 = 0.2;
 
+/// How fast a teammate may stray from its last heartbeat's velocity, m/s, and how much its disc
+/// may grow from that, metres (see `build_obstacles`).
+const TEAMMATE_STRAY_M_S: f32 = 0.2;
+const TEAMMATE_STRAY_MAX_M: f32 = 0.3;
+
 /// How far ahead of its heading a lost robot aims its turn, radians (it turns at its limit).
 const LOOK_ROUND_RAD: f32 = 1.0;
 
@@ -454,7 +459,7 @@ impl<const N: usize> Controller<N> {
                 estimate.theta + LOOK_ROUND_RAD,
             ))
         } else {
-            self.demand(now, estimate, target, hold_still, &mut events)
+            self.demand(now, estimate, target, hold_still, out.owner, &mut events)
         };
         let command = self.body.command(estimate, demand, dt);
 
@@ -565,7 +570,22 @@ impl<const N: usize> Controller<N> {
             return;
         };
         match message {
-            Message::Pose(pose) => mate.belief = Some(TeammateBelief::from_broadcast(pose, now)),
+            Message::Pose(pose) => {
+                mate.belief = Some(TeammateBelief::from_broadcast(pose, now));
+                // The owner of a slot broadcasts holding still: as good as a heartbeat, fresher
+                // than the last one (its kind comes from the heartbeats).
+                if let Some((hb, _)) = mate.heartbeat {
+                    let still = Heartbeat {
+                        slot: pose.slot,
+                        x: pose.x,
+                        y: pose.y,
+                        vx: protocol::Speed::ZERO,
+                        vy: protocol::Speed::ZERO,
+                        ..hb
+                    };
+                    mate.heartbeat = Some((still, now));
+                }
+            }
             Message::Heartbeat(hb) => mate.heartbeat = Some((*hb, now)),
             _ => {}
         }
@@ -613,10 +633,21 @@ impl<const N: usize> Controller<N> {
     }
 
     /// Whether the robot is lost, with hysteresis: below `lost_validity` it is, above
-    /// `found_validity` it is not. Only a robot whose q comes from its own filter can be lost.
+    /// `found_validity` it is not. Only an independent robot whose q comes from its own filter
+    /// can be lost: it has landmarks to find itself on. A dependent robot's q is low whenever no
+    /// teammate is in view, which is often in formation, and stopping it would stall the team;
+    /// it keeps following the formation on odometry.
     fn update_lost(&mut self, q: f32) -> bool {
+        // A robot started at a known pose is not lost before its first sighting (q is at its
+        // floor then by definition); one started anywhere is, until it has found itself.
+        let known_start = matches!(
+            self.config.localization,
+            Localization::Filter { start: Some(_) }
+        );
         let own_q = self.config.fixed_validity.is_none()
-            && matches!(self.config.localization, Localization::Filter { .. });
+            && self.config.protocol.role == Role::Independent
+            && matches!(self.config.localization, Localization::Filter { .. })
+            && (self.filter.last_sighting().is_some() || !known_start);
         self.lost = own_q
             && if self.lost {
                 q < self.config.found_validity
@@ -650,6 +681,7 @@ impl<const N: usize> Controller<N> {
         estimate: Pose,
         target: Option<Pose>,
         hold_still: bool,
+        owner: Option<RobotId>,
         events: &mut StepEvents,
     ) -> Demand {
         let Some(target) = target.filter(|t| t.is_finite() && !hold_still) else {
@@ -661,7 +693,7 @@ impl<const N: usize> Controller<N> {
             self.avoider.reset();
             self.holding = false;
         }
-        self.build_obstacles(now, estimate.position());
+        self.build_obstacles(now, estimate.position(), owner);
         let target = self.make_way(estimate.position(), target);
         match self.avoider.steer(
             now,
@@ -749,7 +781,10 @@ impl<const N: usize> Controller<N> {
         }
     }
 
-    fn build_obstacles(&mut self, now: Instant, me: Vec2) {
+    /// The obstacles of this step: the map's, the scan's, and every live teammate from its
+    /// latest heartbeat. The owner of the slot holds still (every robot knows the schedule), so
+    /// its heartbeat's velocity is not carried forward: it has stopped where it was.
+    fn build_obstacles(&mut self, now: Instant, me: Vec2, owner: Option<RobotId>) {
         self.obstacles.clear();
         for o in self
             .config
@@ -768,8 +803,23 @@ impl<const N: usize> Controller<N> {
             if i == own.index() || age > self.config.heartbeat_max_age {
                 continue;
             }
-            let radius = self.config.teammate_radius_m[hb.body as usize];
-            if let Ok(o) = Obstacle::from_heartbeat(RobotId(i as u8), &hb, radius, age) {
+            // A heartbeat overdue (heartbeats come every slot; frames were lost) says less and
+            // less where the teammate is: its disc grows with the delay, by how far it could
+            // have strayed from its broadcast velocity.
+            let overdue = (age.secs_f32() - self.config.protocol.slot_length.secs_f32()).max(0.0);
+            let stray = (overdue * TEAMMATE_STRAY_M_S).min(TEAMMATE_STRAY_MAX_M);
+            let radius = self.config.teammate_radius_m[hb.body as usize] + stray;
+            let id = RobotId(i as u8);
+            let hb = if owner == Some(id) {
+                Heartbeat {
+                    vx: protocol::Speed::ZERO,
+                    vy: protocol::Speed::ZERO,
+                    ..hb
+                }
+            } else {
+                hb
+            };
+            if let Ok(o) = Obstacle::from_heartbeat(id, &hb, radius, age) {
                 let _ = self.obstacles.push_nearest(o, me);
             }
         }
