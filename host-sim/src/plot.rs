@@ -139,24 +139,28 @@ pub fn trajectories(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
             .map_err(err)?;
     }
     // Where the protocol's state x̄ = k x̂ ended: the formation in the paper's sense.
+    let formation = sim.scenario.mode == crate::scenario::Mode::Formation;
     let bars: Vec<(f64, f64)> = sim
         .robots
         .iter()
+        .filter(|_| formation)
         .filter_map(|r| {
             let out = r.last.as_ref()?;
             let k = crate::sim::factor(r.alpha, out.validity as f64);
             Some((out.estimate.x as f64 * k, out.estimate.y as f64 * k))
         })
         .collect();
-    chart
-        .draw_series(
-            bars.into_iter()
-                .map(|p| Circle::new(p, 5, BLACK.stroke_width(1))),
-        )
-        .map_err(err)?
-        .label("final x̄ = k·x̂ (the protocol's state)")
-        .legend(|(x, y)| Circle::new((x + 8, y), 5, BLACK.stroke_width(1)));
-    {
+    if formation {
+        chart
+            .draw_series(
+                bars.into_iter()
+                    .map(|p| Circle::new(p, 5, BLACK.stroke_width(1))),
+            )
+            .map_err(err)?
+            .label("final x̄ = k·x̂ (the protocol's state)")
+            .legend(|(x, y)| Circle::new((x + 8, y), 5, BLACK.stroke_width(1)));
+    }
+    if formation || sim.robots.len() <= 12 {
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)

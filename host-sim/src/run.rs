@@ -116,6 +116,14 @@ pub fn summary_rows(sim: &Simulation) -> Vec<(String, String)> {
             "formation error, true (m)".into(),
             fmt(last.and_then(|s| s.error_true)),
         ),
+        (
+            "reached the goal".into(),
+            if last.is_some_and(|s| s.at_goal) {
+                "yes".into()
+            } else {
+                "no".into()
+            },
+        ),
         ("collisions".into(), m.collisions.to_string()),
     ]
 }

@@ -91,3 +91,48 @@ fn a_kidnapped_robot_recovers_and_the_team_re_forms() {
     assert!(worst < 0.5, "the team did not re-form: {worst} m");
     assert_eq!(sim.metrics.collisions, 0);
 }
+
+#[test]
+fn a_robot_whose_camera_goes_dark_stops_and_the_team_holds() {
+    let sim = run("camera_dark");
+    let r2 = &sim.robots.iter().find(|r| r.name == "R2").unwrap().name;
+    let lost_at = sim
+        .metrics
+        .events
+        .iter()
+        .find(|e| &e.1 == r2 && e.2.starts_with("lost"))
+        .map(|e| e.0)
+        .expect("R2 counts itself lost");
+    println!("camera_dark: dark at 40 s, R2 lost at {lost_at:.1} s");
+    assert!(
+        (40.0..70.0).contains(&lost_at),
+        "q fell too slowly or too soon: lost at {lost_at}"
+    );
+    assert!(
+        !sim.metrics
+            .events
+            .iter()
+            .any(|e| &e.1 == r2 && e.2.starts_with("found")),
+        "a robot without a camera cannot find itself again"
+    );
+    // Lost, it stays where it stopped.
+    let index = sim.robots.iter().position(|r| &r.name == r2).unwrap();
+    let path: Vec<(f64, f64)> = sim
+        .metrics
+        .trajectories
+        .iter()
+        .filter(|t| t.robot == index && t.t >= lost_at + 2.0)
+        .map(|t| (t.truth.0, t.truth.1))
+        .collect();
+    let moved = path
+        .iter()
+        .map(|p| (p.0 - path[0].0).hypot(p.1 - path[0].1))
+        .fold(0.0, f64::max);
+    assert!(moved < 0.05, "R2 drove {moved} m while lost");
+    let worst = worst_error_over_last(&sim, 30.0);
+    assert!(
+        worst <= sim.scenario.stop.converged_m,
+        "the team lost its formation: {worst} m"
+    );
+    assert_eq!(sim.metrics.collisions, 0);
+}
