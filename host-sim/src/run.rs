@@ -17,7 +17,7 @@ pub struct Args {
     /// Seed (overrides the scenario's).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Output folder (default: out/<scenario name>).
+    /// Output folder (default: `out/<scenario name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// No progress bar.

@@ -8,6 +8,7 @@
 use std::path::Path;
 
 use anyhow::{Context, bail};
+pub use protocol::Shape;
 use serde::{Deserialize, Serialize};
 
 use crate::world::body::{BodyKind, BodySpec};
@@ -292,30 +293,6 @@ impl Range {
     }
 }
 
-/// A named shape of Definition 3.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ShapeSpec {
-    /// Side by side.
-    Line,
-    /// One behind another.
-    Column,
-    /// On a circle.
-    Circle,
-    /// On a rectangle.
-    Rectangle,
-    /// On a diamond.
-    Diamond,
-    /// On a triangle.
-    Triangle,
-    /// A V.
-    Wedge,
-    /// A grid.
-    Grid,
-    /// Explicit offsets.
-    Custom,
-}
-
 /// What starts a formation of the sequence.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
@@ -337,7 +314,7 @@ pub enum Trigger {
 #[serde(deny_unknown_fields)]
 pub struct FormationStep {
     /// The shape.
-    pub shape: ShapeSpec,
+    pub shape: Shape,
     /// Spacing between neighbours, metres.
     #[serde(default = "default_scale")]
     pub scale: f64,
@@ -464,7 +441,7 @@ fn default_scale_check(s: &Scenario) -> anyhow::Result<()> {
                 f.scale
             );
         }
-        if f.shape == ShapeSpec::Custom && f.offsets.is_empty() {
+        if f.shape == Shape::Custom && f.offsets.is_empty() {
             bail!("formations[{i}]: a custom formation needs `offsets`");
         }
     }

@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 use super::{Simulation, factor};
-use crate::scenario::{Mode, ShapeSpec};
+use crate::scenario::Mode;
 use crate::with_runner;
 use firmware_core::geometry::Vec2;
 use protocol::Shape;
@@ -203,7 +203,7 @@ pub struct Metrics {
     /// (t, who, what).
     pub events: Vec<(f64, String, String)>,
     /// (t, shape): when each formation of the sequence was commanded or taken.
-    pub formations: Vec<(f64, ShapeSpec)>,
+    pub formations: Vec<(f64, Shape)>,
     /// Simulated time, seconds.
     pub duration_s: f64,
     /// Collisions counted by the world.
@@ -218,7 +218,7 @@ impl Metrics {
     }
 
     /// Notes a formation of the sequence.
-    pub fn formation(&mut self, t: f64, shape: ShapeSpec) {
+    pub fn formation(&mut self, t: f64, shape: Shape) {
         self.formations.push((t, shape));
     }
 

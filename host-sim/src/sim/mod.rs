@@ -20,7 +20,7 @@ use protocol::{Alpha, RobotId, Role, Shape, Validity};
 use rayon::prelude::*;
 
 use crate::scenario::{
-    FaultKind, LocalizationSpec, Mode, ObstacleSpec, RoleSpec, Scenario, ShapeSpec, Trigger,
+    FaultKind, LocalizationSpec, Mode, ObstacleSpec, RoleSpec, Scenario, Trigger,
 };
 use crate::with_runner;
 use crate::world::World;
@@ -31,21 +31,6 @@ use crate::world::radio::{RadioSpec, Receiver};
 use crate::world::sensors::{CameraSpec, measure_odometry};
 use metrics::{Metrics, Sample};
 use robot::{AnyRunner, RobotSetup, Senses, SimRobot, TeamSetup, controller_config};
-
-/// The protocol's name of a scenario shape.
-pub fn shape_of(s: ShapeSpec) -> Shape {
-    match s {
-        ShapeSpec::Line => Shape::Line,
-        ShapeSpec::Column => Shape::Column,
-        ShapeSpec::Circle => Shape::Circle,
-        ShapeSpec::Rectangle => Shape::Rectangle,
-        ShapeSpec::Diamond => Shape::Diamond,
-        ShapeSpec::Triangle => Shape::Triangle,
-        ShapeSpec::Wedge => Shape::Wedge,
-        ShapeSpec::Grid => Shape::Grid,
-        ShapeSpec::Custom => Shape::Custom,
-    }
-}
 
 /// The operator factor k = 1 + α e^(-q) of Definition 2, from the wire's quantised α and q, as
 /// the robots themselves compute it.
@@ -285,7 +270,7 @@ impl Simulation {
             .iter()
             .find(|f| f.trigger == Trigger::NarrowPassage)
             .map(|f| firmware_core::controller::PassagePolicy {
-                shape: shape_of(f.shape),
+                shape: f.shape,
                 scale_m: f.scale as f32,
                 ..firmware_core::controller::PassagePolicy::DEFAULT
             });
@@ -628,10 +613,8 @@ impl Simulation {
                 let leader = self.leader();
                 let in_force = leader.and_then(|l| with_runner!(&self.robots[l].runner, r => r.controller.protocol().formation().map(|(f, _)| f.shape())));
                 let fired = match step.trigger {
-                    Trigger::NarrowPassage => in_force == Some(shape_of(step.shape)),
-                    _ => in_force.is_some_and(|s| {
-                        s != self.scenario.formations[next - 1].shape.into_shape()
-                    }),
+                    Trigger::NarrowPassage => in_force == Some(step.shape),
+                    _ => in_force.is_some_and(|s| s != self.scenario.formations[next - 1].shape),
                 };
                 if fired {
                     self.phase = Phase::Step(next);
@@ -646,7 +629,7 @@ impl Simulation {
         }
         let heading = step.heading_deg.to_radians() as f32;
         let eps = self.scenario.protocol.epsilon as f32;
-        let shape = shape_of(step.shape);
+        let shape = step.shape;
         let members_of = |team: usize| self.teams.iter().filter(|&&t| t == team).count();
         let team_count = self.teams.iter().copied().max().map_or(0, |m| m + 1);
         let formation_for = |members: usize| {
@@ -705,7 +688,7 @@ impl Simulation {
             with_runner!(&self.robots[l].runner, r => r.controller.protocol().formation().map(|(f, _)| (f.shape(), f.scale())))
         });
         in_force.is_some_and(|(shape, scale)| {
-            shape == shape_of(step.shape)
+            shape == step.shape
                 && (shape == Shape::Custom || (scale as f64 - step.scale).abs() < 1e-3)
         })
     }
@@ -738,11 +721,5 @@ impl Simulation {
     /// The formation's waypoints.
     pub fn waypoints(&self) -> &[Vec2] {
         &self.waypoints
-    }
-}
-
-impl ShapeSpec {
-    fn into_shape(self) -> Shape {
-        shape_of(self)
     }
 }
