@@ -25,7 +25,8 @@ fn every_shipped_scenario_loads_and_sets_up() {
     all.sort();
     assert!(all.len() >= 10, "found only {all:?}");
     for path in all {
-        let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+        let scenario =
+            Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
         let seed = scenario.seed;
         Simulation::new(scenario, seed).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
     }
