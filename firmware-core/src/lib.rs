@@ -1,7 +1,7 @@
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
-//! One hetform robot's firmware, sans-IO.
+#![doc = include_str!("../README.md")]
 //!
 //! Time comes in as integer microseconds ([`time::Instant`]), randomness from the core's own
 //! seeded [`rng::Rng`], sensor readings and radio frames as arguments: nothing in here reads a
