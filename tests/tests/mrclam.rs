@@ -82,11 +82,11 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
         assert!(r.frames_accepted > 35_000, "{}", r.frames_accepted);
     }
 
-    // Measured (seed 1, 128 particles): independent 0.149 and 0.200 m (the target,
+    // Measured (seed 1, 128 particles): independent 0.143 and 0.200 m (the target,
     // 0.15 m, is not reached by robot 2: dead reckoning through landmark gaps of up to 48 s);
-    // dependent, paper mode 0.408, 0.760, 0.392 m, mean 0.520 m (target 0.6 m); every-teammate
-    // mode 0.254, 0.522, 0.306 m, mean 0.361 m (target 0.35 m, just missed).
-    let independent = [0.1494, 0.1995];
+    // dependent, paper mode 0.404, 0.711, 0.383 m, mean 0.499 m (target 0.6 m); every-teammate
+    // mode 0.216, 0.500, 0.305 m, mean 0.341 m (target 0.35 m).
+    let independent = [0.1433, 0.2000];
     for (x, measured) in paper.robots.iter().take(2).zip(independent) {
         assert!(
             x.rmse_m <= measured * 1.12,
@@ -94,16 +94,19 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
             x.robot
         );
     }
-    assert!(paper.dependent_mean_rmse_m() <= 0.5197 * 1.12, "{paper:?}");
-    assert!(every.dependent_mean_rmse_m() <= 0.3605 * 1.12, "{every:?}");
-    for (x, measured) in paper.robots.iter().skip(2).zip([0.4076, 0.7598, 0.3916]) {
+    assert!(paper.dependent_mean_rmse_m() <= 0.4992 * 1.12, "{paper:?}");
+    assert!(every.dependent_mean_rmse_m() <= 0.3405 * 1.12, "{every:?}");
+    // The targets for the dependent robots.
+    assert!(paper.dependent_mean_rmse_m() <= 0.6, "{paper:?}");
+    assert!(every.dependent_mean_rmse_m() <= 0.35, "{every:?}");
+    for (x, measured) in paper.robots.iter().skip(2).zip([0.4037, 0.7113, 0.3827]) {
         assert!(
             x.rmse_m <= measured * 1.15,
             "paper mode robot {}: {x:?}",
             x.robot
         );
     }
-    for (x, measured) in every.robots.iter().skip(2).zip([0.2538, 0.5219, 0.3057]) {
+    for (x, measured) in every.robots.iter().skip(2).zip([0.2159, 0.5004, 0.3051]) {
         assert!(
             x.rmse_m <= measured * 1.15,
             "every-teammate robot {}: {x:?}",
