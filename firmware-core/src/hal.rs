@@ -6,10 +6,12 @@
 //! error; the runner counts it and carries on without that device for the step.
 
 use crate::config::{MAX_FRAMES_PER_STEP, MAX_SIGHTINGS};
-use crate::controller::{Controller, Inputs, Outputs, RadioPayload};
+use crate::controller::{ConfigError, Controller, ControllerConfig, Inputs, Outputs, RadioPayload};
+use crate::inplace::init_fields;
 use crate::motion::BodyCommand;
 use crate::sensors::{OdometryDelta, RangeScan, Sighting};
 use crate::time::Instant;
+use core::mem::MaybeUninit;
 use protocol::RADIO_PAYLOAD_LEN;
 
 /// A broadcast radio carrying protocol frames.
@@ -172,6 +174,36 @@ where
             scan: RangeScan::new(0.0, 0.0, 0.0),
             frames: heapless::Vec::new(),
         }
+    }
+
+    /// A runner of a Controller configured by `config` on these devices, built in `slot`
+    /// (typically a `static`): [`Controller::init_in`] for the Runner, so that a
+    /// microcontroller's boot needs no stack for a copy of either. Returns the Runner in the
+    /// slot.
+    ///
+    /// # Errors
+    /// As [`Controller::new`]; the slot is left uninitialised.
+    pub fn init_in(
+        slot: &mut MaybeUninit<Self>,
+        config: ControllerConfig,
+        radio: R,
+        odometer: O,
+        camera: C,
+        range: S,
+        drive: D,
+    ) -> Result<&mut Self, ConfigError> {
+        Ok(init_fields!(slot; Self {
+            controller => |place| Controller::init_in(place, config)?;
+            radio = radio;
+            odometer = odometer;
+            camera = camera;
+            range = range;
+            drive = drive;
+            stats = DeviceStats::default();
+            sightings = heapless::Vec::new();
+            scan = RangeScan::new(0.0, 0.0, 0.0);
+            frames = heapless::Vec::new();
+        }))
     }
 
     /// The device errors counted so far.

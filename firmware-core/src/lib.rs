@@ -15,6 +15,7 @@ pub mod fastmath;
 pub mod formation;
 pub mod geometry;
 pub mod hal;
+mod inplace;
 pub mod localization;
 pub mod motion;
 pub mod rng;

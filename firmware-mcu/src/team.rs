@@ -3,6 +3,7 @@
 
 use crate::board::{CameraPort, DrivePort, OdometerPort, PortRunner, RadioPort, RangePort};
 use crate::world::{LANDMARKS, POSTS};
+use core::mem::MaybeUninit;
 use firmware_core::avoidance::{Obstacle, ObstacleSource};
 use firmware_core::config::MAX_ROBOTS;
 use firmware_core::controller::{Controller, ControllerConfig, Localization, RadioPayload};
@@ -60,20 +61,23 @@ pub fn landmark_map() -> LandmarkMap {
     map
 }
 
+#[inline(never)]
 /// Robot `id`'s configuration: `role` decides what it sees (landmarks or markers); it starts
 /// knowing `start` to within 0.1 m and 0.05 rad.
 pub fn config(id: u8, role: Role, start: Pose) -> ControllerConfig {
     let protocol = firmware_core::formation::ProtocolConfig::new(RobotId(id), role, Body::Wheeled)
         .with_epsilon(EPSILON)
         .with_period_slots(TEAM as u8);
-    let mut cfg = ControllerConfig::new(RobotId(id), role, Body::Wheeled, KEY)
-        .with_protocol(protocol)
-        .with_map(landmark_map())
-        .with_localization(Localization::Filter {
-            start: Some((start, 0.1, 0.05)),
-        })
-        .with_control_period(STEP)
-        .with_seed(0x5eed_0000 + id as u64);
+    // Field by field, not through the by-value `with_*` builders: each of those moves the whole
+    // 1.7 KB configuration, and the copies would be on the boot stack.
+    let mut cfg = ControllerConfig::new(RobotId(id), role, Body::Wheeled, KEY);
+    cfg.protocol = protocol;
+    cfg.map = landmark_map();
+    cfg.localization = Localization::Filter {
+        start: Some((start, 0.1, 0.05)),
+    };
+    cfg.control_period = STEP;
+    cfg.seed = 0x5eed_0000 + id as u64;
     for (k, &(x, y, r)) in POSTS.iter().enumerate() {
         if let Ok(o) = Obstacle::circle(ObstacleSource::Map(k as u16), Vec2::new(x, y), r) {
             let _ = cfg.map_obstacles.push(o);
@@ -101,7 +105,32 @@ pub fn controller_with(
     Some(c)
 }
 
-/// Robot `id` on this board's ports.
+/// Robot `id` on this board's ports, built in `slot` (a `static`): [`Runner::init_in`], so
+/// that boot needs no stack for a copy of the Runner. In formation from boot.
+pub fn runner_in(
+    slot: &mut MaybeUninit<PortRunner<PARTICLES>>,
+    id: u8,
+    role: Role,
+    start: Pose,
+) -> Option<&mut PortRunner<PARTICLES>> {
+    let r = Runner::init_in(
+        slot,
+        config(id, role, start),
+        RadioPort::default(),
+        OdometerPort::default(),
+        CameraPort::default(),
+        RangePort::default(),
+        DrivePort::default(),
+    )
+    .ok()?;
+    r.controller
+        .start_formation(SHAPE, TEAM, SCALE, 0.0, EPSILON)
+        .ok()?;
+    Some(r)
+}
+
+/// Robot `id` on this board's ports, by value (for the self-test and the budgets, whose stack
+/// is not measured).
 pub fn runner(id: u8, role: Role, start: Pose) -> Option<PortRunner<PARTICLES>> {
     runner_with(id, role, start, |_| {})
 }

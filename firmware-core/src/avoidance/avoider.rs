@@ -85,9 +85,11 @@ use super::obstacle::{Obstacle, ObstacleSource, Obstacles, Shape};
 use crate::config::MAX_OBSTACLES;
 use crate::fastmath::sin_cos;
 use crate::geometry::{Pose, Vec2};
+use crate::inplace::init_fields;
 use crate::time::{Duration, Instant};
 use core::f32::consts::FRAC_PI_2;
 use core::fmt;
+use core::mem::MaybeUninit;
 
 /// The avoider's parameters, SI units. [`AvoiderParams::default`] suits a Pioneer-class robot
 /// (0.25 m radius, 0.5 m/s); [`Avoider::new_checked`] validates them.
@@ -376,17 +378,29 @@ impl Avoider {
     /// [`ParamsError`] naming the first parameter that is not finite or out of its range
     /// (positive sizes and speeds, `min_speed` ≤ `cruise_speed`, a positive `stuck_window`).
     pub fn new_checked(params: AvoiderParams) -> Result<Self, ParamsError> {
+        crate::inplace::build(|slot| Self::init_in(slot, params))
+    }
+
+    /// [`Avoider::new_checked`] built in `slot` (the Controller's in-place construction);
+    /// returns the avoider in the slot.
+    ///
+    /// # Errors
+    /// As [`Avoider::new_checked`]; the slot is left uninitialised.
+    pub fn init_in(
+        slot: &mut MaybeUninit<Self>,
+        params: AvoiderParams,
+    ) -> Result<&mut Self, ParamsError> {
         params.validate()?;
-        Ok(Self {
-            params,
-            records: heapless::Vec::new(),
-            goal_ref: None,
-            best_distance: f32::INFINITY,
-            best_at: Instant::ZERO,
-            stuck: false,
-            last_call: None,
-            sin_leave: sin_cos(params.leave_angle).0,
-        })
+        Ok(init_fields!(slot; Self {
+            params = params;
+            records = heapless::Vec::new();
+            goal_ref = None;
+            best_distance = f32::INFINITY;
+            best_at = Instant::ZERO;
+            stuck = false;
+            last_call = None;
+            sin_leave = sin_cos(params.leave_angle).0;
+        }))
     }
 
     /// The parameters.

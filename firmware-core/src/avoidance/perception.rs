@@ -114,10 +114,60 @@ fn pose_ok(pose: &Pose) -> bool {
     pose.is_finite() && super::geom::vec_within(pose.position(), super::geom::MAX_COORD_M)
 }
 
+/// Words of a [`BeamMask`]: one bit a beam.
+const MASK_WORDS: usize = MAX_SCAN_BEAMS.div_ceil(32);
+
+/// Beams of a scan to read as "nothing there" (as if at the sensor's `max_range`): the
+/// Controller hides its teammates' returns this way (a teammate is avoided as a moving obstacle,
+/// by its heartbeat, and must not narrow a passage). One bit a beam, 24 bytes, instead of a
+/// masked copy of the scan (724 bytes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct BeamMask {
+    words: [u32; MASK_WORDS],
+}
+
+impl BeamMask {
+    /// No beam masked.
+    pub const NONE: Self = Self {
+        words: [0; MASK_WORDS],
+    };
+
+    /// Masks beam `k` (beams beyond [`MAX_SCAN_BEAMS`] are never read: ignored).
+    pub fn insert(&mut self, k: usize) {
+        if let Some(w) = self.words.get_mut(k / 32) {
+            *w |= 1 << (k % 32);
+        }
+    }
+
+    /// Whether beam `k` is masked.
+    pub fn contains(&self, k: usize) -> bool {
+        self.words
+            .get(k / 32)
+            .is_some_and(|w| w & (1 << (k % 32)) != 0)
+    }
+
+    /// Unmasks every beam.
+    pub fn clear(&mut self) {
+        *self = Self::NONE;
+    }
+
+    /// Whether no beam is masked.
+    pub fn is_empty(&self) -> bool {
+        self.words.iter().all(|&w| w == 0)
+    }
+
+    /// Beam `k`'s range in `scan` as perception reads it: `max_range` if masked.
+    fn range(&self, scan: &RangeScan, k: usize) -> Option<f32> {
+        let r = *scan.ranges.get(k)?;
+        Some(if self.contains(k) { scan.max_range } else { r })
+    }
+}
+
 /// The world points of the beams with a return, with their beam index, via a rotation recurrence
 /// (one `sinf`/`cosf` pair per scan, not per beam).
 struct Beams<'a> {
     scan: &'a RangeScan,
+    mask: &'a BeamMask,
     origin: Vec2,
     /// Direction of the next beam, world frame.
     dir: Vec2,
@@ -128,11 +178,12 @@ struct Beams<'a> {
 }
 
 impl<'a> Beams<'a> {
-    fn new(scan: &'a RangeScan, pose: Pose, min_range: f32) -> Self {
+    fn new(scan: &'a RangeScan, mask: &'a BeamMask, pose: Pose, min_range: f32) -> Self {
         let (s0, c0) = crate::fastmath::sin_cos(pose.theta + scan.angle_min);
         let (si, ci) = crate::fastmath::sin_cos(scan.angle_increment);
         Self {
             scan,
+            mask,
             origin: pose.position(),
             dir: Vec2::new(c0, s0),
             step: (ci, si),
@@ -152,7 +203,7 @@ struct Beam {
 impl Iterator for Beams<'_> {
     type Item = Beam;
     fn next(&mut self) -> Option<Beam> {
-        let r = *self.scan.ranges.get(self.k)?;
+        let r = self.mask.range(self.scan, self.k)?;
         self.k += 1;
         let dir = self.dir;
         let (c, s) = self.step;
@@ -180,6 +231,20 @@ pub fn extract_obstacles(
     params: &ExtractParams,
     out: &mut Obstacles,
 ) -> Result<ExtractReport, PerceptionError> {
+    extract_obstacles_masked(scan, &BeamMask::NONE, pose, params, out)
+}
+
+/// [`extract_obstacles`] with the beams of `mask` read as "nothing there".
+///
+/// # Errors
+/// As [`extract_obstacles`].
+pub fn extract_obstacles_masked(
+    scan: &RangeScan,
+    mask: &BeamMask,
+    pose: Pose,
+    params: &ExtractParams,
+    out: &mut Obstacles,
+) -> Result<ExtractReport, PerceptionError> {
     if !scan_ok(scan) {
         return Err(PerceptionError::BadScan);
     }
@@ -202,7 +267,7 @@ pub fn extract_obstacles(
     let mut report = ExtractReport::default();
     let mut cluster: heapless::Vec<Vec2, MAX_SCAN_BEAMS> = heapless::Vec::new();
     let mut last: Option<Vec2> = None;
-    let mut beams = Beams::new(scan, pose, p.min_range);
+    let mut beams = Beams::new(scan, mask, pose, p.min_range);
     for beam in beams.by_ref() {
         match beam.range {
             Some(r) => {
@@ -398,6 +463,20 @@ pub fn detect_narrow_passage(
     min_width: f32,
     lookahead: f32,
 ) -> Option<Passage> {
+    detect_narrow_passage_masked(scan, &BeamMask::NONE, pose, heading, min_width, lookahead)
+}
+
+/// [`detect_narrow_passage`] with the beams of `mask` read as "nothing there" (seen free up to
+/// the sensor's range).
+#[must_use]
+pub fn detect_narrow_passage_masked(
+    scan: &RangeScan,
+    mask: &BeamMask,
+    pose: Pose,
+    heading: f32,
+    min_width: f32,
+    lookahead: f32,
+) -> Option<Passage> {
     let ok = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0e3;
     if !(scan_ok(scan) && pose_ok(&pose) && heading.is_finite() && ok(min_width) && ok(lookahead)) {
         return None;
@@ -410,7 +489,7 @@ pub fn detect_narrow_passage(
     // Every return inside the window as one sortable word: lateral offset in millimetres times 16,
     // plus its slice (at most 12): sorting the words sorts by offset. 4 bytes a return.
     let mut pts: heapless::Vec<i32, MAX_SCAN_BEAMS> = heapless::Vec::new();
-    for beam in Beams::new(scan, pose, ExtractParams::default().min_range) {
+    for beam in Beams::new(scan, mask, pose, ExtractParams::default().min_range) {
         if beam.range.is_none() {
             continue;
         }
@@ -449,7 +528,7 @@ pub fn detect_narrow_passage(
         // Between two returns, free unless the laser saw a surface there (a hidden gap, in the
         // shadow of something nearer, is room the team may use). Beyond the outermost return,
         // free only where seen free: what lies behind a wall is unknown, not room.
-        let usable = match seen(scan, pose, at) {
+        let usable = match seen(scan, mask, pose, at) {
             Seen::Free => true,
             Seen::Hidden => !edge,
             Seen::Occupied => false,
@@ -506,7 +585,7 @@ enum Seen {
 }
 
 /// What the beam toward `at` says of it.
-fn seen(scan: &RangeScan, pose: Pose, at: Vec2) -> Seen {
+fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
     let d = at - pose.position();
     let dist = super::geom::norm(d);
     let bearing =
@@ -522,10 +601,10 @@ fn seen(scan: &RangeScan, pose: Pose, at: Vec2) -> Seen {
     }
     // A surface seen at a grazing angle spreads over the gap between two beams.
     let footprint = 0.05f32.max(2.0 * dist * scan.angle_increment);
-    match scan.ranges.get(k as usize) {
-        Some(&r) if r.is_finite() && r >= scan.max_range => Seen::Free,
-        Some(&r) if r.is_finite() && r > dist + footprint => Seen::Free,
-        Some(&r) if r.is_finite() && r >= dist - footprint => Seen::Occupied,
+    match mask.range(scan, k as usize) {
+        Some(r) if r.is_finite() && r >= scan.max_range => Seen::Free,
+        Some(r) if r.is_finite() && r > dist + footprint => Seen::Free,
+        Some(r) if r.is_finite() && r >= dist - footprint => Seen::Occupied,
         _ => Seen::Hidden,
     }
 }
@@ -721,7 +800,61 @@ mod tests {
         assert_eq!(detect_narrow_passage(&open, pose, 0.0, 1.5, 4.0), None);
     }
 
+    #[test]
+    fn beam_mask_sets_and_clears() {
+        let mut m = BeamMask::NONE;
+        assert!(m.is_empty());
+        for k in [0usize, 31, 32, 180] {
+            assert!(!m.contains(k));
+            m.insert(k);
+            assert!(m.contains(k));
+        }
+        assert!(!m.contains(1) && !m.contains(33) && !m.contains(179));
+        // Beyond the largest scan: ignored, never masked.
+        m.insert(MAX_SCAN_BEAMS + 100);
+        assert!(!m.contains(MAX_SCAN_BEAMS + 100));
+        m.clear();
+        assert!(m.is_empty() && !m.contains(180));
+    }
+
     proptest! {
+        /// A masked beam reads exactly as a return at the sensor's range: both perception
+        /// functions give what they give for a copy of the scan with those beams set to it.
+        #[test]
+        fn a_mask_is_a_copy_with_max_range(
+            x in -2.0f32..2.0, y in -2.0f32..2.0, theta in -3.2f32..3.2,
+            circles in proptest::collection::vec((-5.0f32..5.0, -5.0f32..5.0, 0.05f32..0.8), 0..5),
+            walls in proptest::collection::vec((-5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0), 0..3),
+            masked in proptest::collection::vec(0usize..181, 0..60),
+            nan_at in proptest::collection::vec(0usize..181, 0..3),
+            heading in -3.2f32..3.2, width in 0.5f32..3.0,
+        ) {
+            let pose = Pose::new(x, y, theta);
+            let circles: Vec<_> = circles.iter().map(|&(a, b, r)| (Vec2::new(a, b), r)).collect();
+            let walls: Vec<_> = walls.iter().map(|&(a, b, c, d)| (Vec2::new(a, b), Vec2::new(c, d))).collect();
+            let mut scan = cast(pose, &circles, &walls, 4.0);
+            for &k in &nan_at { scan.ranges[k] = f32::NAN; }
+            let mut mask = BeamMask::NONE;
+            let mut copy = scan.clone();
+            for &k in &masked {
+                // As the Controller masks: returns only.
+                if scan.ranges[k].is_finite() && scan.ranges[k] < scan.max_range {
+                    mask.insert(k);
+                    copy.ranges[k] = copy.max_range;
+                }
+            }
+            let params = ExtractParams::default();
+            let (mut a, mut b) = (Obstacles::new(), Obstacles::new());
+            let ra = extract_obstacles_masked(&scan, &mask, pose, &params, &mut a);
+            let rb = extract_obstacles(&copy, pose, &params, &mut b);
+            prop_assert_eq!(ra, rb);
+            prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
+            prop_assert_eq!(
+                detect_narrow_passage_masked(&scan, &mask, pose, heading, width, 3.0),
+                detect_narrow_passage(&copy, pose, heading, width, 3.0)
+            );
+        }
+
         /// Every return of the scan lies inside an extracted obstacle (when nothing is dropped),
         /// whatever the scene and the pose; NaN beams change nothing.
         #[test]
@@ -739,7 +872,7 @@ mod tests {
             let mut out = Obstacles::new();
             let rep = extract_obstacles(&scan, pose, &ExtractParams::default(), &mut out).unwrap();
             prop_assume!(rep.dropped == 0);
-            for (p, _) in Beams::new(&scan, pose, ExtractParams::default().min_range)
+            for (p, _) in Beams::new(&scan, &BeamMask::NONE, pose, ExtractParams::default().min_range)
                 .filter_map(|b| b.range.map(|r| (b.point, r)))
             {
                 prop_assert!(covered(p, &out), "point {p:?} not covered by {out:?}");

@@ -283,6 +283,7 @@ impl ControllerConfig {
     ///
     /// # Errors
     /// The first part or field that is out of range.
+    #[inline(never)] // Cold, and its temporaries leave the stack before a Controller is built.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.protocol.validate().map_err(ConfigError::Protocol)?;
         self.body.limits()?;

@@ -16,7 +16,7 @@
 //!   (or finding it so itself), restores the formation.
 
 use super::config::ControllerConfig;
-use crate::avoidance::perception::detect_narrow_passage;
+use crate::avoidance::perception::{BeamMask, detect_narrow_passage_masked};
 use crate::config::MAX_ROBOTS;
 use crate::formation::{Formation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
@@ -163,15 +163,16 @@ impl Mission {
         true
     }
 
-    /// One step: reads the team's events, the scan, and the teammates' positions; may issue
-    /// formation commands through `protocol` and asks for events to send.
+    /// One step: reads the team's events, the scan (with the beams its mask hides read as
+    /// "nothing there"), and the teammates' positions; may issue formation commands through
+    /// `protocol` and asks for events to send.
     #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         now: Instant,
         estimate: Pose,
         inbox: &[(RobotId, Message)],
-        scan: Option<&RangeScan>,
+        scan: Option<(&RangeScan, &BeamMask)>,
         config: &ControllerConfig,
         protocol: &mut Protocol,
         live: &[LiveTeammate],
@@ -197,7 +198,7 @@ impl Mission {
             }
         }
 
-        if let (true, Role::Independent, Some(scan), None) =
+        if let (true, Role::Independent, Some((scan, mask)), None) =
             (policy.detect, role, scan, self.passage)
             && protocol
                 .formation()
@@ -209,10 +210,17 @@ impl Mission {
             // a robot could use (narrower is a wall seen through a teammate's shadow), and
             // several scans in a row agree.
             let facing = crate::geometry::wrap_angle(estimate.theta - heading).abs() < FACING_RAD;
-            let seen = detect_narrow_passage(scan, estimate, heading, needed, policy.lookahead_m)
-                .filter(|p| {
-                    facing && p.width >= 2.0 * (config.radius_m + config.avoider.safety_margin)
-                });
+            let seen = detect_narrow_passage_masked(
+                scan,
+                mask,
+                estimate,
+                heading,
+                needed,
+                policy.lookahead_m,
+            )
+            .filter(|p| {
+                facing && p.width >= 2.0 * (config.radius_m + config.avoider.safety_margin)
+            });
             self.sightings = match (seen, self.candidate) {
                 (Some(p), Some(c)) if (p.centre - c).norm() < CONFIRM_RADIUS_M => {
                     self.sightings + 1

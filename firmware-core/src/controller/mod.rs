@@ -22,16 +22,18 @@
 pub mod config;
 pub mod mission;
 
-use crate::avoidance::perception::extract_obstacles;
+use crate::avoidance::perception::{BeamMask, extract_obstacles_masked};
 use crate::avoidance::{Avoider, Obstacle, Obstacles, Steer};
 use crate::config::{MAX_FRAMES_PER_STEP, MAX_ROBOTS};
 use crate::formation::{Formation, Observation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
+use crate::inplace::init_fields;
 use crate::localization::{ParticleFilter, TeammateBelief, quantize_covariance};
 use crate::motion::{BodyCommand, BodyController, Demand};
 use crate::rng::Rng;
 use crate::sensors::{MarkerKind, OdometryDelta, RangeScan, Sighting};
 use crate::time::{Duration, Instant};
+use core::mem::MaybeUninit;
 use protocol::{
     FrameAccumulator, Heartbeat, Link, MAX_FRAME_LEN, Message, PoseUncertainty, RADIO_PAYLOAD_LEN,
     RobotId, Role, RxStats, Shape,
@@ -207,69 +209,86 @@ pub struct Controller<const N: usize> {
     holding: bool,
     lost: bool,
     route_speed: f32,
-    masked_scan: RangeScan,
+    /// The beams of the step's scan that are teammates (see `mask_teammates`).
+    scan_mask: BeamMask,
     stats: ControllerStats,
 }
 
 impl<const N: usize> Controller<N> {
     /// A robot configured by `config`, validated as a whole.
     ///
+    /// Built by value, for hosts: on a microcontroller build it in place with
+    /// [`Controller::init_in`] (or [`crate::hal::Runner::init_in`]).
+    ///
     /// # Errors
     /// [`ConfigError`] for the first part that does not validate.
     pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
+        crate::inplace::build(|slot| Self::init_in(slot, config))
+    }
+
+    /// [`Controller::new`] built in `slot`, typically a `static` (`static_cell`, or
+    /// `cortex_m::singleton!` of a `MaybeUninit`): no copy of the Controller (10 KB with 128
+    /// particles and 8 robots) is ever on the stack. Returns the Controller in the slot.
+    ///
+    /// # Errors
+    /// [`ConfigError`] for the first part that does not validate; the slot is left
+    /// uninitialised.
+    pub fn init_in(
+        slot: &mut MaybeUninit<Self>,
+        config: ControllerConfig,
+    ) -> Result<&mut Self, ConfigError> {
         config.validate()?;
         let limits = config.body.limits()?;
         let mut rng = Rng::new(config.seed);
         let nonce = rng.next_u32();
         let protocol_config = config.protocol.with_nonce(nonce);
-        let protocol = Protocol::new(protocol_config).map_err(ConfigError::Protocol)?;
-        let mut filter = ParticleFilter::<N>::new_checked(config.filter, config.seed ^ 0x5eed_f11e)
-            .map_err(ConfigError::Filter)?;
-        let mut external = Pose::default();
-        match config.localization {
-            Localization::Filter {
-                start: Some((pose, sxy, st)),
-            } => {
-                filter
-                    .init_pose(pose, sxy, st)
-                    .map_err(|_| ConfigError::Field("localization start"))?;
-            }
-            Localization::Filter { start: None } => filter.init_uniform(),
-            Localization::External => {}
-        }
-        if let Localization::Filter {
-            start: Some((pose, _, _)),
-        } = config.localization
-        {
-            external = pose;
-        }
+        let start = match config.localization {
+            Localization::Filter { start } => start,
+            Localization::External => None,
+        };
         let mut params = config.avoider;
         params.robot_radius = config.radius_m;
-        let avoider = Avoider::new_checked(params).map_err(|e| ConfigError::Avoider(e.field))?;
-        let link = Link::new(&config.key, protocol_config.id, 0);
-        Ok(Self {
-            link,
-            protocol,
-            filter,
-            avoider,
-            body: BodyController::new(limits)
+        Ok(init_fields!(slot; Self {
+            protocol => |place| {
+                Protocol::init_in(place, protocol_config).map_err(ConfigError::Protocol)?
+            };
+            filter => |place| {
+                let filter =
+                    ParticleFilter::<N>::init_in(place, config.filter, config.seed ^ 0x5eed_f11e)
+                        .map_err(ConfigError::Filter)?;
+                match config.localization {
+                    Localization::Filter {
+                        start: Some((pose, sxy, st)),
+                    } => filter
+                        .init_pose(pose, sxy, st)
+                        .map_err(|_| ConfigError::Field("localization start"))?,
+                    Localization::Filter { start: None } => filter.init_uniform(),
+                    Localization::External => {}
+                }
+                filter
+            };
+            avoider => |place| {
+                Avoider::init_in(place, params).map_err(|e| ConfigError::Avoider(e.field))?
+            };
+            link = Link::new(&config.key, protocol_config.id, 0);
+            body = BodyController::new(limits)
                 .with_gains(config.motion)
-                .map_err(|e| ConfigError::Field(e.field))?,
-            teammates: [Teammate::UNKNOWN; MAX_ROBOTS],
-            scan_obstacles: Obstacles::new(),
-            obstacles: Obstacles::new(),
-            mission: Mission::new(),
-            task: Task::Formation,
-            last_step: None,
-            velocity: Vec2::zeros(),
-            external,
-            holding: false,
-            lost: false,
-            route_speed: 0.0,
-            masked_scan: RangeScan::new(0.0, 0.0, 0.0),
-            stats: ControllerStats::default(),
-            config,
-        })
+                .map_err(|e| ConfigError::Field(e.field))?;
+            teammates = [Teammate::UNKNOWN; MAX_ROBOTS];
+            scan_obstacles = Obstacles::new();
+            obstacles = Obstacles::new();
+            mission = Mission::new();
+            task = Task::Formation;
+            last_step = None;
+            velocity = Vec2::zeros();
+            external = start.map_or(Pose::default(), |(pose, _, _)| pose);
+            holding = false;
+            lost = false;
+            route_speed = 0.0;
+            scan_mask = BeamMask::NONE;
+            stats = ControllerStats::default();
+            config = config;
+        }))
     }
 
     /// The configuration.
@@ -398,13 +417,14 @@ impl<const N: usize> Controller<N> {
             Some(scan) => {
                 self.mask_teammates(scan, estimate, &live);
                 self.scan_obstacles.clear();
-                let _ = extract_obstacles(
-                    &self.masked_scan,
+                let _ = extract_obstacles_masked(
+                    scan,
+                    &self.scan_mask,
                     estimate,
                     &self.config.extract,
                     &mut self.scan_obstacles,
                 );
-                Some(&self.masked_scan)
+                Some((scan, &self.scan_mask))
             }
             None => None,
         };
@@ -754,10 +774,10 @@ impl<const N: usize> Controller<N> {
         Pose::new(goal.x, goal.y, target.theta)
     }
 
-    /// The scan without the returns that are teammates (by their heartbeats): a teammate is
-    /// avoided as a moving obstacle by its broadcast velocity, and must not narrow a passage.
+    /// Masks the scan's returns that are teammates (by their heartbeats): a teammate is avoided
+    /// as a moving obstacle by its broadcast velocity, and must not narrow a passage.
     fn mask_teammates(&mut self, scan: &RangeScan, pose: Pose, live: &[mission::LiveTeammate]) {
-        self.masked_scan.clone_from(scan);
+        self.scan_mask.clear();
         if live.is_empty() {
             return;
         }
@@ -766,14 +786,14 @@ impl<const N: usize> Controller<N> {
         let reach = self.config.teammate_radius_m[0].max(self.config.teammate_radius_m[1]) + 0.3;
         let (mut s, mut c) = crate::avoidance::sin_cos(pose.theta + scan.angle_min);
         let (ds, dc) = crate::avoidance::sin_cos(scan.angle_increment);
-        for r in self.masked_scan.ranges.iter_mut() {
-            if r.is_finite() && *r < max {
-                let hit = pose.position() + Vec2::new(c, s) * *r;
+        for (k, &r) in scan.ranges.iter().enumerate() {
+            if r.is_finite() && r < max {
+                let hit = pose.position() + Vec2::new(c, s) * r;
                 if live
                     .iter()
                     .any(|t| (t.1 - hit).norm_squared() < reach * reach)
                 {
-                    *r = max;
+                    self.scan_mask.insert(k);
                 }
             }
             // Rotate (c, s) by one beam.

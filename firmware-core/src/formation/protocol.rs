@@ -3,6 +3,7 @@
 //! See the [module doc](crate::formation) for timing, travel, failures and switching.
 
 use core::fmt;
+use core::mem::MaybeUninit;
 
 use crate::config::MAX_ROBOTS;
 use crate::formation::assign::Hungarian;
@@ -10,6 +11,7 @@ use crate::formation::operator::{Factor, Operator};
 use crate::formation::route::Route;
 use crate::formation::shape::{Formation, Rotation};
 use crate::geometry::{Pose, Vec2, wrap_angle};
+use crate::inplace::{init_array, init_fields};
 use crate::time::{Duration, Instant};
 use protocol::{
     Alpha, Angle, Body, Coord, EventKind, FormationCommand, FormationOffsets, Gain, Heartbeat,
@@ -421,32 +423,44 @@ impl Protocol {
     /// # Errors
     /// [`ConfigError`] from [`ProtocolConfig::validate`].
     pub fn new(cfg: ProtocolConfig) -> Result<Self, ConfigError> {
+        crate::inplace::build(|slot| Self::init_in(slot, cfg))
+    }
+
+    /// [`Protocol::new`] built in `slot` (the Controller's in-place construction); returns the
+    /// protocol in the slot.
+    ///
+    /// # Errors
+    /// As [`Protocol::new`]; the slot is left uninitialised.
+    pub fn init_in(
+        slot: &mut MaybeUninit<Self>,
+        cfg: ProtocolConfig,
+    ) -> Result<&mut Self, ConfigError> {
         cfg.validate()?;
         Operator::new_checked(cfg.alpha).map_err(|_| ConfigError::BadAlpha)?;
         let claim = (cfg.id == RobotId::UNASSIGNED).then_some(Claim::Listening {
             until: cfg.listen_slots,
         });
-        Ok(Self {
-            cfg,
-            id: cfg.id,
-            claim,
-            clock_base: cfg.epoch,
-            slot_base: 0,
-            synced: false,
-            out_of_window: 0,
-            members: [Member::NEW; MAX_ROBOTS],
-            active: None,
-            pending: None,
-            base: None,
-            travel: None,
-            halted: false,
-            last_poll_slot: None,
-            broadcast_slot: None,
-            last_pose_heard: None,
-            offsets_cursor: 0,
-            hungarian: Hungarian::new(),
-            stats: ProtocolStats::default(),
-        })
+        Ok(init_fields!(slot; Self {
+            cfg = cfg;
+            id = cfg.id;
+            claim = claim;
+            clock_base = cfg.epoch;
+            slot_base = 0;
+            synced = false;
+            out_of_window = 0;
+            members => |place| init_array(place, |_| Member::NEW);
+            active = None;
+            pending = None;
+            base = None;
+            travel = None;
+            halted = false;
+            last_poll_slot = None;
+            broadcast_slot = None;
+            last_pose_heard = None;
+            offsets_cursor = 0;
+            hungarian = Hungarian::new();
+            stats = ProtocolStats::default();
+        }))
     }
 
     /// The configuration.

@@ -4,10 +4,12 @@ use super::belief::{BeliefSummary, Covariance2, TeammateBelief};
 use super::map::{Bounds, LandmarkMap};
 use crate::fastmath;
 use crate::geometry::{Pose, Vec2};
+use crate::inplace::{init_array, init_fields};
 use crate::rng::Rng;
 use crate::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget};
 use crate::time::Instant;
 use core::fmt;
+use core::mem::MaybeUninit;
 use protocol::RobotId;
 
 /// Odometry noise (the motion model of eq. 2): Thrun's α₁..α₄ (*Probabilistic Robotics*,
@@ -532,10 +534,37 @@ impl<const N: usize> ParticleFilter<N> {
     /// # Errors
     /// [`ConfigError`] if the configuration is out of range.
     pub fn new_checked(config: FilterConfig, seed: u64) -> Result<Self, ConfigError> {
+        crate::inplace::build(|slot| Self::init_in(slot, config, seed))
+    }
+
+    /// [`Self::new_checked`] built in `slot` (no copy of the filter on the stack: see
+    /// `crate::inplace`); returns the filter in the slot.
+    ///
+    /// # Errors
+    /// [`ConfigError`] if the configuration is out of range; the slot is left uninitialised.
+    pub fn init_in(
+        slot: &mut MaybeUninit<Self>,
+        config: FilterConfig,
+        seed: u64,
+    ) -> Result<&mut Self, ConfigError> {
+        let () = Self::SIZE_OK;
         config.validate()?;
-        let mut filter = Self::new(seed);
-        filter.config = config;
-        Ok(filter)
+        // The state of `new`, field by field.
+        Ok(init_fields!(slot; Self {
+            particles => |place| init_array(place, |_| Particle {
+                weight: 1.0 / N as f32,
+                ..Particle::ORIGIN
+            });
+            counts => |place| init_array(place, |_| 0);
+            rng = Rng::new(seed);
+            config = config;
+            w_slow = EXPECTED_LIKELIHOOD;
+            w_fast = EXPECTED_LIKELIHOOD;
+            likelihood_ema = 0.0;
+            last_sighting = None;
+            last_geometry = None;
+            ess = N as f32;
+        }))
     }
 
     /// The configuration.

@@ -11,6 +11,7 @@
 #![no_std]
 #![no_main]
 
+use core::mem::MaybeUninit;
 use cortex_m_rt::entry;
 use firmware_core::controller::Outputs;
 use firmware_core::formation::Formation;
@@ -35,25 +36,13 @@ const SCAN_EVERY: i64 = 4;
 /// Where the formation's centre is, metres.
 const CENTRE: (f32, f32) = (0.5, 0.3);
 
-/// Builds the Runner into static memory (.bss), as on a real board; not inlined, so that its
-/// temporaries leave the stack when it returns.
+/// Builds the Runner in static memory (.bss), in place, as on a real board; not inlined, so
+/// that its temporaries leave the stack when it returns.
 #[inline(never)]
 fn boot(start: Pose) -> Option<&'static mut PortRunner<PARTICLES>> {
-    let slot: &'static mut core::mem::MaybeUninit<PortRunner<PARTICLES>> = cortex_m::singleton!(: core::mem::MaybeUninit<PortRunner<PARTICLES>> = core::mem::MaybeUninit::uninit())?;
-    let controller = make_controller(start)?;
-    Some(slot.write(firmware_core::hal::Runner::new(
-        controller,
-        Default::default(),
-        Default::default(),
-        Default::default(),
-        Default::default(),
-        Default::default(),
-    )))
-}
-
-#[inline(never)]
-fn make_controller(start: Pose) -> Option<firmware_core::controller::Controller<PARTICLES>> {
-    team::controller(0, Role::Independent, start)
+    let slot: &'static mut MaybeUninit<PortRunner<PARTICLES>> =
+        cortex_m::singleton!(: MaybeUninit<PortRunner<PARTICLES>> = MaybeUninit::uninit())?;
+    team::runner_in(slot, 0, Role::Independent, start)
 }
 
 /// One control step, not inlined into the simulation loop, so that its stack is measured apart
@@ -85,10 +74,13 @@ fn main() -> ! {
         [Eyes::Landmarks; TEAM],
         7,
     );
+    // Boot's own stack, below this frame (which holds the on-chip world and the scripted
+    // teammates: a real board's `main` has neither), as for the control step.
+    let boot_depth = measure::stack_depth();
     let Some(robot) = boot(start) else {
         exit(false)
     };
-    let boot_stack = measure::peak_stack();
+    let boot_stack = measure::peak_stack().saturating_sub(boot_depth);
     // The control loop's own peak: paint again below the live frame.
     measure::paint_stack();
 
