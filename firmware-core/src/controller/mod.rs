@@ -233,6 +233,7 @@ impl<const N: usize> Controller<N> {
     /// # Errors
     /// [`ConfigError`] for the first part that does not validate; the slot is left
     /// uninitialised.
+    #[inline(never)] // Its temporaries leave the stack before the caller goes on.
     pub fn init_in(
         slot: &mut MaybeUninit<Self>,
         config: ControllerConfig,
