@@ -23,8 +23,9 @@
 //!   return (a `?` on a field's value) leaves it a `MaybeUninit`, never read; nothing in the
 //!   firmware has drop glue to leak.
 //!
-//! Tested under Miri (`cargo +nightly miri test -p firmware-core inplace`): the constructors,
-//! their errors part way through, and a step of the result.
+//! Tested under Miri in CI (`cargo +nightly miri test -p firmware-core --features
+//! libm/force-soft-floats --lib inplace`; libm's x86 `sqrt` is inline assembly, which Miri
+//! cannot run): the constructors, their errors part way through, and steps of the result.
 
 use core::mem::MaybeUninit;
 
@@ -273,5 +274,8 @@ mod tests {
         }
         assert_eq!(format!("{placed:?}"), format!("{by_value:?}"));
         assert!(placed.controller.stats().frames_sent > 0);
+        // A `MaybeUninit` never drops its contents: free the echo radio's frames (Miri checks
+        // for leaks).
+        drop(core::mem::take(&mut placed.radio.0));
     }
 }
