@@ -27,7 +27,6 @@ import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 TARGET = "thumbv7em-none-eabihf"
-ELF_DIR = os.path.join(HERE, "target", TARGET, "release")
 EXPECTED = os.path.join(HERE, "expected", "budget.json")
 TOLERANCE = 0.10
 QEMU = ["qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic",
@@ -46,6 +45,13 @@ BINARIES = ["selftest", "robot", "budget"]
 BUDGET_PREFIXES = ("filter_", "formation_", "avoidance_", "perception_", "pose_", "control_step",
                    "size_", "fastmath_")
 BUDGET_SUFFIXES = ("_bytes",)
+
+
+def elf_dir():
+    """Where cargo puts the release binaries: honours CARGO_TARGET_DIR and build.target-dir."""
+    meta = subprocess.run(["cargo", "metadata", "--format-version", "1", "--no-deps"],
+                          capture_output=True, text=True, check=True, cwd=HERE).stdout
+    return os.path.join(json.loads(meta)["target_directory"], TARGET, "release")
 
 
 def run(cmd, **kw):
@@ -73,7 +79,7 @@ def sections(elf):
 
 
 def run_binary(name):
-    elf = os.path.join(ELF_DIR, name)
+    elf = os.path.join(elf_dir(), name)
     print("+ qemu", name, flush=True)
     proc = subprocess.run(QEMU + [elf], capture_output=True, text=True, timeout=600)
     lines = [l for l in proc.stdout.splitlines() if l.startswith("{")]
@@ -101,7 +107,7 @@ def main():
         result = run_binary(name)
         figures.update({k: v for k, v in result.items()
                         if isinstance(v, (int, float)) and not isinstance(v, bool)})
-    s = sections(os.path.join(ELF_DIR, "robot"))
+    s = sections(os.path.join(elf_dir(), "robot"))
     figures["flash_bytes"] = (s.get(".vector_table", 0) + s.get(".text", 0) + s.get(".rodata", 0)
                               + s.get(".data", 0))
     figures["static_ram_bytes"] = s.get(".data", 0) + s.get(".bss", 0) + s.get(".uninit", 0)
