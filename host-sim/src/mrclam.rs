@@ -40,6 +40,10 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// The rate of the range-scale learning with [`ReplayConfig::learn_range_scale`]: a time
+/// constant of about 100 landmark sightings (45 s for robot 2).
+pub const RANGE_SCALE_RATE: f32 = 0.01;
+
 /// Robots in the dataset.
 pub const ROBOTS: usize = 5;
 /// Robots 1 and 2 are independent; 3, 4 and 5 dependent.
@@ -63,6 +67,10 @@ pub struct Args {
     /// camera axis and turned into ranges).
     #[arg(long)]
     pub raw_range: bool,
+    /// Let the filters learn their cameras' range scale from the landmarks
+    /// (`FilterConfig::range_scale_rate` = 0.01; off by default, see the replay's docs).
+    #[arg(long)]
+    pub learn_range_scale: bool,
 }
 
 /// Which teammates a dependent robot uses.
@@ -97,6 +105,10 @@ pub struct ReplayConfig {
     /// Use the dataset's "range" as recorded, instead of reading it as the depth along the
     /// camera's axis ([`depth_to_range`]).
     pub raw_range: bool,
+    /// Let each filter learn its camera's range scale from the landmarks
+    /// ([`firmware_core::localization::ParticleFilter::range_scale`]); only the independent
+    /// robots see landmarks, so only they learn.
+    pub learn_range_scale: bool,
 }
 
 /// The dataset's "range" is the barcode's depth along the camera axis, not its distance:
@@ -342,6 +354,8 @@ pub struct RobotResult {
     pub resamples: usize,
     /// Particles injected by recovery.
     pub injected: usize,
+    /// The range scale the filter learned by the end (1 if it learned none).
+    pub range_scale: f64,
 }
 
 /// One replay's figures.
@@ -380,7 +394,7 @@ impl ReplayResult {
 /// The filter configuration used on MRCLAM, for both roles.
 ///
 /// Where the numbers come from (residuals of this dataset against its ground truth, so they
-/// are fitted to it; no per-robot value, and no bias is corrected):
+/// are fitted to it; no per-robot value, and no bias is corrected from the truth):
 /// - Odometry is the *commanded* velocity. Over 1 s windows its heading error grows about
 ///   linearly with the angle turned (≈ 0.016 rad²/rad) plus ≈ 0.003 rad²/m travelled, and its
 ///   along-track error is ≈ 7·10⁻⁴ m²/m: the random-walk terms here are those, inflated about
@@ -396,6 +410,14 @@ impl ReplayResult {
 ///   spread is a few centimetres while their error is 0.1 to 0.2 m (landmark gaps of up to
 ///   50 s, range errors that depend on where the barcode is in the image), and a teammate must
 ///   not trust them more than that.
+/// - Each camera reads ranges a few percent long (after [`depth_to_range`], against Vicon:
+///   robot 1 +2.9 %, robot 2 +5.3 %, alike for every landmark, while bearings are unbiased to
+///   0.005 rad). With [`ReplayConfig::learn_range_scale`] the filters learn that scale online
+///   from the landmarks they see, not from the truth ([`RANGE_SCALE_RATE`]). It is off by
+///   default: it makes robot 2 and the paper mode better (robot 2 0.200 → 0.180 m, dependent
+///   mean 0.50 → 0.43 m) but the every-teammate mode worse (0.34 → 0.45 m), since the dependent
+///   robots, which see no landmarks, keep their own cameras' bias against teammates that no
+///   longer share it.
 /// - Recovery injects only on a deep collapse (w_fast < 0.1 w_slow): on this data the milder
 ///   AMCL trigger replaced good particles of dependent robots after a few poor sightings.
 pub fn filter_config(bounds: Bounds) -> FilterConfig {
@@ -476,7 +498,10 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
         (hi_x + 2.0) as f32,
         (hi_y + 1.0) as f32,
     );
-    let fc = filter_config(bounds);
+    let mut fc = filter_config(bounds);
+    if config.learn_range_scale {
+        fc.range_scale_rate = RANGE_SCALE_RATE;
+    }
     let t_end = data
         .robots
         .iter()
@@ -635,6 +660,7 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
                 sightings_used: used[i],
                 resamples: resamples[i],
                 injected: injected[i],
+                range_scale: f64::from(filters[i].range_scale()),
             }
         })
         .collect();
@@ -659,6 +685,7 @@ fn json_result(r: &ReplayResult) -> serde_json::Value {
                 "sightings_used": x.sightings_used,
                 "resamples": x.resamples,
                 "injected": x.injected,
+                "range_scale": round4(x.range_scale),
             })
         })
         .collect();
@@ -688,6 +715,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             seed: args.seed,
             range_only: args.range_only,
             raw_range: args.raw_range,
+            learn_range_scale: args.learn_range_scale,
         };
         modes.insert(mode.name().into(), json_result(&replay(&data, &config)?));
     }
@@ -705,6 +733,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "seed": args.seed,
         "teammate_markers": if args.range_only { "range_only" } else { "range_bearing" },
         "ranges": if args.raw_range { "as recorded" } else { "recorded depth / cos(bearing)" },
+        "range_scale": if args.learn_range_scale { "learned from landmarks" } else { "fixed at 1" },
         "misreads_dropped": data.misreads,
         "evaluation": evaluation,
         "modes": modes,

@@ -573,3 +573,89 @@ proptest! {
         }
     }
 }
+
+/// Drives the circle of [`drive`] with a camera that reads every range `scale` times too
+/// long, and returns the position RMSE over the last half of the steps.
+fn drive_with_range_scale(filter: &mut ParticleFilter<256>, scale: f32, steps: usize) -> f32 {
+    let map = map();
+    let mut rng = Rng::new(11);
+    let mut truth = Pose::new(0.0, -2.0, 0.0);
+    let mut now = Instant::ZERO;
+    filter.init_pose(truth, 0.05, 0.02).unwrap();
+    let d = OdometryDelta {
+        dx: 0.05,
+        dy: 0.0,
+        dtheta: 0.02,
+    };
+    let (mut sum2, mut n) = (0.0f32, 0usize);
+    for k in 0..steps {
+        now += Duration::from_millis(100);
+        truth = step(truth, &d);
+        filter.predict(&d).unwrap();
+        for l in map.landmarks() {
+            if (l.position - truth.position()).norm() < 7.0 {
+                let mut s = sight(
+                    truth,
+                    l.position,
+                    &mut rng,
+                    SightingTarget::Landmark(l.id),
+                    MarkerKind::Landmark,
+                );
+                s.range_m *= scale;
+                filter.update_landmark(&s, &map, now).unwrap();
+            }
+        }
+        filter.resample_if_needed();
+        if k >= steps / 2 {
+            sum2 += error(filter, truth).powi(2);
+            n += 1;
+        }
+    }
+    (sum2 / n as f32).sqrt()
+}
+
+/// A camera that reads ranges 5 % long (the MRCLAM robots' do, 3 to 5 %): with
+/// `range_scale_rate` the filter learns the scale from the landmarks to within 1 %, and
+/// localizes better for it; an unbiased camera's learned scale stays 1; without the rate the
+/// scale is never touched.
+#[test]
+fn a_cameras_range_scale_is_learned_from_landmarks() {
+    let learning = FilterConfig {
+        range_scale_rate: 0.01,
+        ..config()
+    };
+    let mut learned = ParticleFilter::<256>::new_checked(learning, 5).unwrap();
+    let rmse_learned = drive_with_range_scale(&mut learned, 1.05, 1200);
+    let mut fixed = ParticleFilter::<256>::new_checked(config(), 5).unwrap();
+    let rmse_fixed = drive_with_range_scale(&mut fixed, 1.05, 1200);
+    eprintln!(
+        "5 % long ranges: learned scale {:.4}, RMSE {rmse_learned:.4} m learned, {rmse_fixed:.4} m fixed",
+        learned.range_scale()
+    );
+    assert!(
+        (learned.range_scale() - 1.05).abs() < 0.01,
+        "{}",
+        learned.range_scale()
+    );
+    assert_eq!(fixed.range_scale(), 1.0);
+    assert!(
+        rmse_learned < 0.8 * rmse_fixed,
+        "{rmse_learned} vs {rmse_fixed}"
+    );
+
+    let mut unbiased = ParticleFilter::<256>::new_checked(learning, 6).unwrap();
+    drive_with_range_scale(&mut unbiased, 1.0, 1200);
+    assert!(
+        (unbiased.range_scale() - 1.0).abs() < 0.01,
+        "{}",
+        unbiased.range_scale()
+    );
+
+    for bad in [-0.1, 1.0, f32::NAN] {
+        let c = FilterConfig {
+            range_scale_rate: bad,
+            ..config()
+        };
+        assert!(ParticleFilter::<64>::new_checked(c, 1).is_err(), "{bad}");
+    }
+}

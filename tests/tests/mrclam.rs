@@ -34,12 +34,17 @@ fn dataset_dir() -> Option<PathBuf> {
 }
 
 fn replay(data: &mrclam::Dataset, mode: Mode) -> ReplayResult {
+    replay_with(data, mode, false)
+}
+
+fn replay_with(data: &mrclam::Dataset, mode: Mode, learn_range_scale: bool) -> ReplayResult {
     let config = ReplayConfig {
         mode,
         particles: 128,
         seed: 1,
         range_only: false,
         raw_range: false,
+        learn_range_scale,
     };
     mrclam::replay(data, &config).expect("replay")
 }
@@ -83,7 +88,8 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
     }
 
     // Measured (seed 1, 128 particles): independent 0.143 and 0.200 m (the target,
-    // 0.15 m, is not reached by robot 2: dead reckoning through landmark gaps of up to 48 s);
+    // 0.15 m, is not reached by robot 2, whose camera reads ranges 5.3 % long: see the test
+    // below);
     // dependent, paper mode 0.404, 0.711, 0.383 m, mean 0.499 m (target 0.6 m); every-teammate
     // mode 0.216, 0.500, 0.305 m, mean 0.341 m (target 0.35 m).
     let independent = [0.1433, 0.2000];
@@ -115,4 +121,47 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
     }
     // Using every teammate beats using the independent ones only.
     assert!(every.dependent_mean_rmse_m() < paper.dependent_mean_rmse_m());
+}
+
+/// The cameras' range scale, learned online from the landmarks (no ground truth): it finds the
+/// bias that Vicon shows (after the depth correction, measured range over true range, mean of
+/// every landmark sighting: robot 1 1.029, robot 2 1.053), and it makes robot 2 and the paper
+/// mode better. It is not the replay's default because it makes the every-teammate mode worse:
+/// the dependent robots, which see no landmarks, keep their own cameras' bias.
+#[test]
+fn mrclam_dataset6_range_scale_learning() {
+    let Some(dir) = dataset_dir() else { return };
+    let data = mrclam::load(&dir).expect("dataset loads");
+    let paper = replay_with(&data, Mode::Paper, true);
+    let every = replay_with(&data, Mode::EveryTeammate, true);
+    print(&paper);
+    print(&every);
+    for (x, truth) in paper.robots.iter().zip([1.029, 1.053]) {
+        eprintln!("robot {} learned range scale {:.4}", x.robot, x.range_scale);
+        assert!(
+            (x.range_scale - truth).abs() < 0.012,
+            "robot {}: {x:?}",
+            x.robot
+        );
+    }
+    for x in paper.robots.iter().skip(2) {
+        assert_eq!(
+            x.range_scale, 1.0,
+            "dependent robots see no landmarks: {x:?}"
+        );
+    }
+    // Measured: robots 1 and 2 0.148 and 0.180 m (fixed scale: 0.143, 0.200); dependent mean
+    // 0.435 m in paper mode (fixed: 0.499), 0.453 m with every teammate (fixed: 0.341).
+    assert!(
+        paper.robots[1].rmse_m <= 0.1804 * 1.05,
+        "{:?}",
+        paper.robots[1]
+    );
+    assert!(
+        paper.robots[0].rmse_m <= 0.1478 * 1.05,
+        "{:?}",
+        paper.robots[0]
+    );
+    assert!(paper.dependent_mean_rmse_m() <= 0.4348 * 1.12, "{paper:?}");
+    assert!(every.dependent_mean_rmse_m() <= 0.4529 * 1.12, "{every:?}");
 }

@@ -122,6 +122,12 @@ pub struct FilterConfig {
     pub validity_horizon_s: f32,
     /// Validity: the rate of the filter's running mean of sighting likelihoods, in (0, 1].
     pub validity_likelihood_rate: f32,
+    /// Range-scale self-calibration: the rate, in [0, 1), of the filter's running estimate of
+    /// its camera's range scale (measured range over true range); 0 turns it off. A camera that
+    /// infers range from a marker's apparent size reads every range a few percent long or short
+    /// (the MRCLAM robots: +3 % and +5 %), which no pose can explain and which biases the pose.
+    /// See [`ParticleFilter::range_scale`].
+    pub range_scale_rate: f32,
 }
 
 impl FilterConfig {
@@ -168,6 +174,7 @@ impl FilterConfig {
         validity_sigma_m: 0.2,
         validity_horizon_s: 10.0,
         validity_likelihood_rate: 0.1,
+        range_scale_rate: 0.0,
     };
 
     /// Checks every field.
@@ -226,6 +233,9 @@ impl FilterConfig {
         {
             return Err(ConfigError::Validity);
         }
+        if !(0.0..1.0).contains(&self.range_scale_rate) {
+            return Err(ConfigError::RangeScale);
+        }
         Ok(())
     }
 }
@@ -254,6 +264,8 @@ pub enum ConfigError {
     Teammate,
     /// A validity parameter is not positive and finite (the rate not in (0, 1]).
     Validity,
+    /// The range-scale rate is not in [0, 1).
+    RangeScale,
 }
 
 impl fmt::Display for ConfigError {
@@ -269,6 +281,7 @@ impl fmt::Display for ConfigError {
                 "teammate speed bound, maximum age or summary sigma floor out of range"
             }
             ConfigError::Validity => "validity parameters must be positive and finite",
+            ConfigError::RangeScale => "the range-scale rate must be in [0, 1)",
         })
     }
 }
@@ -473,6 +486,8 @@ pub struct ParticleFilter<const N: usize> {
     /// The last sighting's geometry, until the robot moves: recovery draws particles from it.
     last_geometry: Option<SightingGeometry>,
     ess: f32,
+    /// The camera's range scale as estimated so far (see [`Self::range_scale`]).
+    range_scale: f32,
 }
 
 /// Where a sighting puts the robot, kept to draw recovery particles from it (sensor resetting).
@@ -526,6 +541,7 @@ impl<const N: usize> ParticleFilter<N> {
             last_sighting: None,
             last_geometry: None,
             ess: N as f32,
+            range_scale: 1.0,
         }
     }
 
@@ -564,6 +580,7 @@ impl<const N: usize> ParticleFilter<N> {
             last_sighting = None;
             last_geometry = None;
             ess = N as f32;
+            range_scale = 1.0;
         }))
     }
 
@@ -740,6 +757,11 @@ impl<const N: usize> ParticleFilter<N> {
             return Err(UpdateError::WrongKind);
         };
         let landmark = map.get(id).ok_or(UpdateError::UnknownLandmark)?;
+        // Beyond the trusted range (as `update_point` will find): nothing to learn either.
+        if sighting.range_m > self.config.landmark.max_range_m * self.range_scale {
+            return Err(UpdateError::OutOfRange);
+        }
+        self.learn_range_scale(sighting.range_m, landmark.position);
         let noise = self.config.landmark;
         let cov = Covariance2::isotropic(landmark.sigma_m * landmark.sigma_m);
         self.update_point(
@@ -833,7 +855,8 @@ impl<const N: usize> ParticleFilter<N> {
         bearing: Option<f32>,
         now: Instant,
     ) -> Result<UpdateReport, UpdateError> {
-        let range = sighting.range_m;
+        // Every sighting comes through the one camera: its range scale applies to all.
+        let range = sighting.range_m / self.range_scale;
         if range > noise.max_range_m {
             return Err(UpdateError::OutOfRange);
         }
@@ -893,6 +916,49 @@ impl<const N: usize> ParticleFilter<N> {
             bearing: bearing.map(|b| (b, noise.bearing_sigma_rad)),
         });
         Ok(report)
+    }
+
+    /// The camera's range scale the filter has learned (1 until it has learned anything, and
+    /// always with [`FilterConfig::range_scale_rate`] = 0): every sighting's range is divided
+    /// by it before the measurement update.
+    ///
+    /// It is learned from static landmarks only, whose positions are known: before each
+    /// landmark update, when the filter is confident (position spread under 5 % of the
+    /// distance to the landmark, and the landmark at least 1 m away), the ratio of the measured
+    /// range to the range from the mean position is folded into a running mean at the
+    /// configured rate, and the scale is kept within [0.8, 1.25]. A ratio outside
+    /// [0.5, 2] is a misread and is not learned. The prior estimate is used, not the
+    /// updated one, so that a sighting cannot confirm itself; the bias the range error leaves in
+    /// the mean position shrinks as the scale converges, since bearings, unbiased, pin it.
+    pub fn range_scale(&self) -> f32 {
+        self.range_scale
+    }
+
+    fn learn_range_scale(&mut self, measured: f32, landmark: Vec2) {
+        const MIN_DISTANCE_M: f32 = 1.0;
+        const MAX_RELATIVE_SPREAD: f32 = 0.05;
+        let rate = self.config.range_scale_rate;
+        if rate <= 0.0 {
+            return;
+        }
+        let (mut mx, mut my, mut m2) = (0.0f32, 0.0f32, 0.0f32);
+        for p in &self.particles {
+            mx += p.weight * p.x;
+            my += p.weight * p.y;
+            m2 += p.weight * (p.x * p.x + p.y * p.y);
+        }
+        let var = fastmath::max(m2 - (mx * mx + my * my), 0.0);
+        let (dx, dy) = (landmark.x - mx, landmark.y - my);
+        let d = fastmath::sqrt(dx * dx + dy * dy);
+        let spread_limit = MAX_RELATIVE_SPREAD * d;
+        if d < MIN_DISTANCE_M || var > spread_limit * spread_limit {
+            return;
+        }
+        let ratio = measured / d;
+        if !(0.5..=2.0).contains(&ratio) {
+            return;
+        }
+        self.range_scale = (self.range_scale + rate * (ratio - self.range_scale)).clamp(0.8, 1.25);
     }
 
     /// Multiplies every weight by the robust likelihood of its squared Mahalanobis distance
