@@ -361,3 +361,83 @@ fn ram_of_one_controller() {
     );
     assert!(bytes < 64 * 1024);
 }
+
+fn broadcast_from(link: &mut Link<8>, slot: u32, x: f32, y: f32) -> Vec<u8> {
+    let m = Message::Pose(PoseBroadcast {
+        slot: Slot(slot),
+        x: Coord::from_m(x).unwrap(),
+        y: Coord::from_m(y).unwrap(),
+        theta: Angle::ZERO,
+        validity: Validity::from_q(0.9).unwrap(),
+        alpha: Alpha::ZERO,
+        uncertainty: PoseUncertainty::from_covariance(0.01, 0.0, 0.01).unwrap(),
+    });
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    link.encode(&m, &mut buf).unwrap().to_vec()
+}
+
+/// The largest turn rate a legged robot of `role` commands over 40 steps, standing at its place
+/// in a line at the origin, facing +x, while an independent teammate's heartbeats come from
+/// (0, 3), 90° to its left; and the steps it took.
+fn legged_turn_toward_teammate(role: Role) -> (f32, f32) {
+    let start = Pose::new(0.0, 0.0, 0.0);
+    let protocol = firmware_core::formation::ProtocolConfig::new(RobotId(1), role, Body::Legged)
+        .with_epsilon(EPS)
+        .with_period_slots(2);
+    let cfg = ControllerConfig::new(RobotId(1), role, Body::Legged, KEY)
+        .with_protocol(protocol)
+        .with_localization(Localization::Filter {
+            start: Some((start, 0.0, 0.0)),
+        })
+        .with_fixed_validity(0.8);
+    let mut r = runner(cfg);
+    let mut r1 = Link::<8>::new(&KEY, RobotId(0), 0);
+    let mut clock = MockClock::default();
+    let mut max_omega = f32::MIN;
+    for k in 0..40u32 {
+        let hb = Message::Heartbeat(Heartbeat {
+            slot: Slot(k / 10),
+            x: Coord::from_m(0.0).unwrap(),
+            y: Coord::from_m(3.0).unwrap(),
+            vx: Speed::ZERO,
+            vy: Speed::ZERO,
+            role: Role::Independent,
+            body: Body::Wheeled,
+        });
+        let mut buf = [0u8; MAX_FRAME_LEN];
+        r.radio
+            .inbox
+            .push_back(r1.encode(&hb, &mut buf).unwrap().to_vec());
+        if k == 0 {
+            // R0's pose broadcast from where the line puts the robot's place at the origin:
+            // eq. 10 gives it its own position as target, so it has arrived and only turns.
+            let line = Formation::new(Shape::Line, 2, 1.0).unwrap();
+            let at = line.offset(0).unwrap() - line.offset(1).unwrap();
+            r.radio
+                .inbox
+                .push_back(broadcast_from(&mut r1, 0, at.x, at.y));
+        }
+        let out = r.poll(clock.advance(STEP));
+        if let BodyCommand::Legged { omega, .. } = out.command {
+            max_omega = max_omega.max(omega);
+        }
+    }
+    (max_omega, r.controller.stats().steps as f32)
+}
+
+/// A dependent legged robot turns to keep its independent teammate (its moving landmark,
+/// eq. 4) in view; an independent one, which has landmarks of its own, does not.
+#[test]
+fn a_dependent_legged_robot_faces_its_independent_teammate() {
+    let (dependent, steps) = legged_turn_toward_teammate(Role::Dependent);
+    let (independent, _) = legged_turn_toward_teammate(Role::Independent);
+    assert!(steps >= 40.0);
+    assert!(
+        dependent > 0.3,
+        "the dependent robot turns left toward the teammate: ω {dependent}"
+    );
+    assert!(
+        independent.abs() < 1e-3,
+        "the independent robot keeps its heading: ω {independent}"
+    );
+}

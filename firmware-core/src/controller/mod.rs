@@ -15,6 +15,9 @@
 //! 5. **Avoid**: the map's obstacles, the range scan's and the teammates' (from heartbeats) feed
 //!    the limit-cycle [`Avoider`] (Section 2.3), which turns the target into a velocity.
 //! 6. **Command** the body within its limits ([`BodyController`]), and **encode** the messages.
+//!    A dependent legged robot faces its nearest independent teammate while it walks (its body
+//!    steps along the velocity whichever way it faces), so that the markers it localizes on stay
+//!    in its camera's view.
 //!
 //! Nothing here reads a clock, a device or a random source: the caller passes time and readings
 //! in, and the core's PRNG is seeded from the configuration.
@@ -25,6 +28,7 @@ pub mod mission;
 use crate::avoidance::perception::{BeamMask, extract_obstacles_masked};
 use crate::avoidance::{Avoider, Obstacle, Obstacles, Steer};
 use crate::config::{MAX_FRAMES_PER_STEP, MAX_ROBOTS};
+use crate::fastmath;
 use crate::formation::{Formation, Observation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
 use crate::inplace::init_fields;
@@ -480,7 +484,16 @@ impl<const N: usize> Controller<N> {
                 estimate.theta + LOOK_ROUND_RAD,
             ))
         } else {
-            self.demand(now, estimate, target, hold_still, out.owner, &mut events)
+            let look = self.look_heading(estimate, &live);
+            self.demand(
+                now,
+                estimate,
+                target,
+                hold_still,
+                out.owner,
+                look,
+                &mut events,
+            )
         };
         let command = self.body.command(estimate, demand, dt);
 
@@ -696,6 +709,33 @@ impl<const N: usize> Controller<N> {
         out
     }
 
+    /// Where a dependent legged robot faces: toward its nearest independent teammate, whose
+    /// markers are what it localizes on (eq. 4). A legged body steps along its velocity
+    /// whichever way it faces, so it keeps that teammate in its camera's view instead of
+    /// facing the way it walks, as the robots beside or ahead of the independent ones in a
+    /// formation would, and losing sight of the team: it has nothing else to localize on (in
+    /// the corridor run that loss drove dependent robots into the walls). The price is speed,
+    /// since a legged body walks sideways slower than forward. `None` (face the way of travel)
+    /// for every other robot, and when no independent teammate is live.
+    fn look_heading(&self, estimate: Pose, live: &[mission::LiveTeammate]) -> Option<f32> {
+        let sees = self.config.sees;
+        let looks = self.config.protocol.role == Role::Dependent
+            && matches!(self.config.body, BodySpec::Legged(_))
+            && matches!(self.config.localization, Localization::Filter { .. })
+            && (sees.single_colour || sees.sequenced_colour);
+        if !looks {
+            return None;
+        }
+        let me = estimate.position();
+        live.iter()
+            .filter(|t| t.2 == Role::Independent)
+            .map(|t| t.1 - me)
+            .filter(|d| d.norm_squared() > 1e-6)
+            .min_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
+            .map(|d| fastmath::atan2(d.y, d.x))
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn demand(
         &mut self,
         now: Instant,
@@ -703,6 +743,7 @@ impl<const N: usize> Controller<N> {
         target: Option<Pose>,
         hold_still: bool,
         owner: Option<RobotId>,
+        look: Option<f32>,
         events: &mut StepEvents,
     ) -> Demand {
         let Some(target) = target.filter(|t| t.is_finite() && !hold_still) else {
@@ -723,7 +764,10 @@ impl<const N: usize> Controller<N> {
             target.position(),
             &self.obstacles,
         ) {
-            Steer::Arrived => Demand::Pose(target),
+            Steer::Arrived => Demand::Pose(match look {
+                Some(theta) => Pose::new(target.x, target.y, theta),
+                None => target,
+            }),
             Steer::Stuck(_) => {
                 events.stuck = true;
                 self.stats.stuck_steps = self.stats.stuck_steps.saturating_add(1);
@@ -734,7 +778,7 @@ impl<const N: usize> Controller<N> {
                 events.avoiding = matches!(steer, Steer::Avoiding { .. });
                 Demand::Velocity {
                     velocity: steer.velocity(),
-                    heading: None,
+                    heading: look,
                 }
             }
         }
