@@ -1,5 +1,5 @@
 //! `host-sim bench --robots N`: how fast the simulator runs the real firmware at scale. Teams of
-//! ten robots, each team in its own 30 m cell with four landmarks, every robot a full
+//! ten robots, each team in its own 30 m cell with eight landmarks, every robot a full
 //! Controller (particle filter on landmark sightings, formation protocol, avoidance) at 10 Hz.
 //! Prints one JSON line.
 
@@ -71,10 +71,20 @@ pub fn scenario(robots: usize, particles: usize, seconds: f64) -> anyhow::Result
             approach: Vec::new(),
             route_speed: 0.15,
         });
-        for (k, (dx, dy)) in [(-8.0, -8.0), (8.0, -8.0), (8.0, 8.0), (-8.0, 8.0)]
-            .into_iter()
-            .enumerate()
-        {
+        // Eight landmarks round the team's 12 m square, within 6 m of its middle: the robots
+        // localize to about 3 cm and form their circle without touching (with four at the
+        // corners, 11 m out, they were off by 0.2 m and bumped into each other).
+        let ring = [
+            (-5.0, -5.0),
+            (5.0, -5.0),
+            (5.0, 5.0),
+            (-5.0, 5.0),
+            (0.0, -6.0),
+            (6.0, 0.0),
+            (0.0, 6.0),
+            (-6.0, 0.0),
+        ];
+        for (k, (dx, dy)) in ring.into_iter().enumerate() {
             landmarks.push(LandmarkSpec {
                 id: k as u8,
                 team: Some(t),
