@@ -7,6 +7,7 @@ use core::mem::MaybeUninit;
 use firmware_core::avoidance::{Obstacle, ObstacleSource};
 use firmware_core::config::MAX_ROBOTS;
 use firmware_core::controller::{Controller, ControllerConfig, Localization, RadioPayload};
+use firmware_core::formation::Formation;
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::hal::Runner;
 use firmware_core::localization::{Landmark, LandmarkMap};
@@ -47,6 +48,23 @@ pub const SHAPE: Shape = Shape::Rectangle;
 pub const SCALE: f32 = 1.5;
 /// The feedback gain ε.
 pub const EPSILON: f32 = 0.5;
+
+/// Where the square's centre is in the arena, metres.
+pub const CENTRE: (f32, f32) = (0.5, 0.3);
+
+/// The single-robot image's scene, shared by `robot` and the budgets' closed loop: every
+/// robot's place in the square, and robot 0's start, 1.5 m from its place. (Small values only:
+/// the callers build the world and the scripted teammates in their own frames.) `None` if the
+/// square cannot be built (it always can).
+pub fn scene() -> Option<(Pose, [Pose; TEAM])> {
+    let square = Formation::new(SHAPE, TEAM, SCALE).ok()?;
+    let places = core::array::from_fn(|i| {
+        let f = square.offset(i).unwrap_or_default();
+        Pose::new(CENTRE.0 + f.x, CENTRE.1 + f.y, 0.0)
+    });
+    let start = Pose::new(places[0].x - 1.2, places[0].y - 0.9, 0.4);
+    Some((start, places))
+}
 
 /// The arena's landmarks as a localization map.
 pub fn landmark_map() -> LandmarkMap {

@@ -391,21 +391,16 @@ impl Stats {
 /// - worst: eight sightings, eight received frames (pose broadcasts and heartbeats) and a scan
 ///   with obstacles to extract, every step.
 fn control_steps(c: &Counter, j: &mut Json) -> bool {
-    let Ok(square) = Formation::new(SHAPE, TEAM, SCALE) else {
+    let Some((start, places)) = team::scene() else {
         return false;
     };
-    let place = |i: usize| {
-        let f = square.offset(i).unwrap_or_default();
-        Pose::new(0.5 + f.x, 0.3 + f.y, 0.0)
-    };
-    let start = Pose::new(place(0).x - 1.2, place(0).y - 0.9, 0.4);
     let mut echoes = [
-        Echo::new(1, place(1)),
-        Echo::new(2, place(2)),
-        Echo::new(3, place(3)),
+        Echo::new(1, places[1]),
+        Echo::new(2, places[2]),
+        Echo::new(3, places[3]),
     ];
     let mut world = World::<TEAM>::new(
-        [start, place(1), place(2), place(3)],
+        [start, places[1], places[2], places[3]],
         [Eyes::Landmarks; TEAM],
         7,
     );

@@ -14,12 +14,11 @@
 use core::mem::MaybeUninit;
 use cortex_m_rt::entry;
 use firmware_core::controller::Outputs;
-use firmware_core::formation::Formation;
 use firmware_core::geometry::Pose;
 use firmware_core::time::Instant;
 use firmware_mcu::board::PortRunner;
 use firmware_mcu::report::{Json, exit};
-use firmware_mcu::team::{self, Echo, PARTICLES, SCALE, SHAPE, STEP, TEAM};
+use firmware_mcu::team::{self, Echo, PARTICLES, STEP, TEAM};
 use firmware_mcu::world::{Eyes, World};
 use firmware_mcu::{measure, world};
 use protocol::Role;
@@ -33,8 +32,6 @@ fn panic(_: &core::panic::PanicInfo) -> ! {
 const RUN_S: i64 = 30;
 /// A laser scan every this many control steps (5 Hz).
 const SCAN_EVERY: i64 = 4;
-/// Where the formation's centre is, metres.
-const CENTRE: (f32, f32) = (0.5, 0.3);
 
 /// Builds the Runner in static memory (.bss), in place, as on a real board; not inlined, so
 /// that its temporaries leave the stack when it returns.
@@ -56,21 +53,16 @@ fn control_step(robot: &mut PortRunner<PARTICLES>, now: Instant) -> Outputs {
 #[entry]
 fn main() -> ! {
     measure::paint_stack();
-    let Ok(square) = Formation::new(SHAPE, TEAM, SCALE) else {
+    let Some((start, places)) = team::scene() else {
         exit(false)
     };
-    let place = |i: usize| {
-        let f = square.offset(i).unwrap_or_default();
-        Pose::new(CENTRE.0 + f.x, CENTRE.1 + f.y, 0.0)
-    };
-    let start = Pose::new(place(0).x - 1.2, place(0).y - 0.9, 0.4);
     let mut echoes = [
-        Echo::new(1, place(1)),
-        Echo::new(2, place(2)),
-        Echo::new(3, place(3)),
+        Echo::new(1, places[1]),
+        Echo::new(2, places[2]),
+        Echo::new(3, places[3]),
     ];
     let mut world = World::<TEAM>::new(
-        [start, place(1), place(2), place(3)],
+        [start, places[1], places[2], places[3]],
         [Eyes::Landmarks; TEAM],
         7,
     );
@@ -106,7 +98,7 @@ fn main() -> ! {
         }
     }
     let truth = world.truth[0];
-    let formation_error = (truth.position() - place(0).position()).norm();
+    let formation_error = (truth.position() - places[0].position()).norm();
     let c = robot.controller.stats();
     let pass = worst_late_error < 0.15 && formation_error < 0.2 && c.sightings_used > 0;
     Json::new()
