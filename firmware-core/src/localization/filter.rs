@@ -490,6 +490,14 @@ pub struct ParticleFilter<const N: usize> {
     range_scale: f32,
 }
 
+/// Whether a sighting's target is where the map says (a static landmark: the range scale can be
+/// learned from it) or itself uncertain (a teammate).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Target {
+    Known,
+    Uncertain,
+}
+
 /// Where a sighting puts the robot, kept to draw recovery particles from it (sensor resetting).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct SightingGeometry {
@@ -757,11 +765,6 @@ impl<const N: usize> ParticleFilter<N> {
             return Err(UpdateError::WrongKind);
         };
         let landmark = map.get(id).ok_or(UpdateError::UnknownLandmark)?;
-        // Beyond the trusted range (as `update_point` will find): nothing to learn either.
-        if sighting.range_m > self.config.landmark.max_range_m * self.range_scale {
-            return Err(UpdateError::OutOfRange);
-        }
-        self.learn_range_scale(sighting.range_m, landmark.position);
         let noise = self.config.landmark;
         let cov = Covariance2::isotropic(landmark.sigma_m * landmark.sigma_m);
         self.update_point(
@@ -770,6 +773,7 @@ impl<const N: usize> ParticleFilter<N> {
             cov,
             &noise,
             sighting.bearing_rad,
+            Target::Known,
             now,
         )
     }
@@ -821,7 +825,15 @@ impl<const N: usize> ParticleFilter<N> {
         let mut cov = belief.covariance;
         cov.xx += drift * drift;
         cov.yy += drift * drift;
-        self.update_point(sighting, belief.position, cov, &noise, bearing, now)
+        self.update_point(
+            sighting,
+            belief.position,
+            cov,
+            &noise,
+            bearing,
+            Target::Uncertain,
+            now,
+        )
     }
 
     /// Dispatches a sighting: static landmarks to [`Self::update_landmark`], teammates'
@@ -846,6 +858,7 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     /// The update against a point landmark at `target` with position covariance `cov`.
+    #[allow(clippy::too_many_arguments)]
     fn update_point(
         &mut self,
         sighting: &Sighting,
@@ -853,13 +866,18 @@ impl<const N: usize> ParticleFilter<N> {
         cov: Covariance2,
         noise: &SensorNoise,
         bearing: Option<f32>,
+        kind: Target,
         now: Instant,
     ) -> Result<UpdateReport, UpdateError> {
-        // Every sighting comes through the one camera: its range scale applies to all.
-        let range = sighting.range_m / self.range_scale;
-        if range > noise.max_range_m {
+        // Every sighting comes through the one camera: its range scale applies to all. The
+        // scale learns from this sighting first, if it may, and the update uses what it learned.
+        if sighting.range_m / self.range_scale > noise.max_range_m {
             return Err(UpdateError::OutOfRange);
         }
+        if kind == Target::Known {
+            self.learn_range_scale(sighting.range_m, target);
+        }
+        let range = sighting.range_m / self.range_scale;
         let sigma_r = noise.range_sigma_m + noise.range_sigma_rel * range;
         let var_r = sigma_r * sigma_r;
         let (tx, ty) = (target.x, target.y);
