@@ -6,4 +6,5 @@ pub mod board;
 pub mod measure;
 pub mod report;
 pub mod team;
+pub mod vectors;
 pub mod world;

@@ -11,6 +11,9 @@ import argparse
 import collections
 import re
 import subprocess
+from pathlib import Path
+
+REPO = str(Path(__file__).resolve().parents[2])
 
 
 def main():
@@ -66,7 +69,9 @@ def main():
 def short(loc):
     loc = re.sub(r".*/rustc/[0-9a-f]+/library/", "std/", loc)
     loc = re.sub(r".*/registry/src/[^/]+/", "", loc)
-    loc = re.sub(r".*/wt/[^/]+/", "", loc)
+    # Our crates, from whichever checkout (main or a worktree) the ELF was built in.
+    if loc.startswith(REPO + "/"):
+        loc = loc[len(REPO) + 1:]
     return loc
 
 
