@@ -14,7 +14,7 @@ unsafe extern "C" {
 
 /// One vector: a handler, as cortex-m-rt lays them out after the 16 exception vectors.
 #[repr(transparent)]
-pub struct Vector(unsafe extern "C" fn());
+struct Vector(unsafe extern "C" fn());
 
 #[unsafe(link_section = ".vector_table.interrupts")]
 #[unsafe(no_mangle)]

@@ -69,7 +69,7 @@ def main():
 def short(loc):
     loc = re.sub(r".*/rustc/[0-9a-f]+/library/", "std/", loc)
     loc = re.sub(r".*/registry/src/[^/]+/", "", loc)
-    # Our crates, from whichever checkout (main or a worktree) the ELF was built in.
+    # Our crates, as built in the checkout this script is in.
     if loc.startswith(REPO + "/"):
         loc = loc[len(REPO) + 1:]
     return loc
