@@ -36,6 +36,8 @@ impl fmt::Display for OutOfRange {
 
 impl core::error::Error for OutOfRange {}
 
+// Every fixed-point constructor's core: one copy, not one a field (encoding is not a hot loop).
+#[inline(never)]
 fn round_to_i32(v: f32, limit: i32, quantity: &'static str) -> Result<i32, OutOfRange> {
     let r = libm::roundf(v);
     // `limit` is far below 2^24, so the f32 comparison is exact.

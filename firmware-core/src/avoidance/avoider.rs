@@ -189,21 +189,11 @@ impl fmt::Display for ParamsError {
 impl core::error::Error for ParamsError {}
 
 impl AvoiderParams {
-    fn validate(&self) -> Result<(), ParamsError> {
-        let positive = |v: f32, max: f32, field| {
-            if v.is_finite() && v > 0.0 && v <= max {
-                Ok(())
-            } else {
-                Err(ParamsError { field })
-            }
-        };
-        let non_negative = |v: f32, max: f32, field| {
-            if v.is_finite() && v >= 0.0 && v <= max {
-                Ok(())
-            } else {
-                Err(ParamsError { field })
-            }
-        };
+    // Boot-time code, reached from two constructors: one copy, not one inlined into each.
+    #[inline(never)]
+    pub(crate) fn validate(&self) -> Result<(), ParamsError> {
+        let positive = |v: f32, max: f32, field| within(v, true, max, field);
+        let non_negative = |v: f32, max: f32, field| within(v, false, max, field);
         positive(self.robot_radius, 100.0, "robot_radius")?;
         non_negative(self.safety_margin, 100.0, "safety_margin")?;
         non_negative(self.reaction_time, 10.0, "reaction_time")?;
@@ -233,6 +223,18 @@ impl AvoiderParams {
             });
         }
         Ok(())
+    }
+}
+
+/// `v` finite and in (0, max] (`positive`) or [0, max], else `field`'s error: one copy for every
+/// field of [`AvoiderParams::validate`], a call each instead of the comparisons inlined.
+#[inline(never)]
+fn within(v: f32, positive: bool, max: f32, field: &'static str) -> Result<(), ParamsError> {
+    let above_min = if positive { v > 0.0 } else { v >= 0.0 };
+    if v.is_finite() && above_min && v <= max {
+        Ok(())
+    } else {
+        Err(ParamsError { field })
     }
 }
 

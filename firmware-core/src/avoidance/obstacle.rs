@@ -102,6 +102,8 @@ impl Obstacle {
     /// # Errors
     /// [`ObstacleError::NonFinite`] for a bad centre, [`ObstacleError::BadSize`] for a radius not
     /// in (0, 1000] m.
+    // Built from the map, from scan clusters and from heartbeats: one copy, not one in each.
+    #[inline(never)]
     pub fn circle(
         source: ObstacleSource,
         centre: Vec2,

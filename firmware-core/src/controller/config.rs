@@ -4,7 +4,7 @@
 use core::fmt;
 
 use crate::avoidance::perception::ExtractParams;
-use crate::avoidance::{Avoider, AvoiderParams, Obstacle};
+use crate::avoidance::{AvoiderParams, Obstacle};
 use crate::config::MAX_OBSTACLES;
 use crate::formation::{ConfigError as ProtocolConfigError, ProtocolConfig};
 use crate::geometry::Pose;
@@ -286,15 +286,16 @@ impl ControllerConfig {
     #[inline(never)] // Cold, and its temporaries leave the stack before a Controller is built.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.protocol.validate().map_err(ConfigError::Protocol)?;
-        self.body.limits()?;
+        let limits = self.body.limits()?;
         if self.body.kind() != self.protocol.body {
             return Err(ConfigError::Field("body (differs from the protocol's)"));
         }
         self.filter.validate().map_err(ConfigError::Filter)?;
         let mut avoider = self.avoider;
         avoider.robot_radius = self.radius_m;
-        Avoider::new_checked(avoider).map_err(|e| ConfigError::Avoider(e.field))?;
-        let limits = self.body.limits()?;
+        avoider
+            .validate()
+            .map_err(|e| ConfigError::Avoider(e.field))?;
         BodyController::new(limits)
             .with_gains(self.motion)
             .map_err(|e| ConfigError::Field(e.field))?;

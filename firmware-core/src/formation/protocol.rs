@@ -507,6 +507,8 @@ impl Protocol {
     }
 
     /// The team slot at `now` by this robot's clock.
+    // Called from eight places a step, each inlining its 64-bit division: one copy saves ~1 KB of flash.
+    #[inline(never)]
     pub fn slot_at(&self, now: Instant) -> u32 {
         let t = self.cfg.slot_length.micros().max(1);
         let n = (now.micros().saturating_sub(self.clock_base.micros())).div_euclid(t);
@@ -515,6 +517,8 @@ impl Protocol {
             .clamp(0, u32::MAX as i64) as u32
     }
 
+    // As slot_at: a few calls a step, one copy.
+    #[inline(never)]
     fn slot_start(&self, slot: u32) -> Instant {
         let t = self.cfg.slot_length.micros();
         let k = slot as i64 - self.slot_base as i64;

@@ -78,6 +78,8 @@ impl core::error::Error for LimitsError {}
 /// Upper bound on any limit: keeps products with a time step far from overflow.
 const MAX_LIMIT: f32 = 1.0e3;
 
+// Boot-time code called for every field: one copy, not one inlined into each call.
+#[inline(never)]
 fn positive(v: f32, field: &'static str) -> Result<f32, LimitsError> {
     if v.is_finite() && v > 0.0 && v <= MAX_LIMIT {
         Ok(v)
