@@ -41,7 +41,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// The rate of the range-scale learning with [`ReplayConfig::learn_range_scale`]: a time
-/// constant of about 100 landmark sightings (45 s for robot 2).
+/// constant of about 100 of the landmark sightings it learns from.
 pub const RANGE_SCALE_RATE: f32 = 0.01;
 
 /// Robots in the dataset.
@@ -413,11 +413,15 @@ impl ReplayResult {
 /// - Each camera reads ranges a few percent long (after [`depth_to_range`], against Vicon:
 ///   robot 1 +2.9 %, robot 2 +5.3 %, alike for every landmark, while bearings are unbiased to
 ///   0.005 rad). With [`ReplayConfig::learn_range_scale`] the filters learn that scale online
-///   from the landmarks they see, not from the truth ([`RANGE_SCALE_RATE`]). It is off by
-///   default: it makes robot 2 and the paper mode better (robot 2 0.200 → 0.180 m, dependent
-///   mean 0.50 → 0.43 m) but the every-teammate mode worse (0.34 → 0.45 m), since the dependent
-///   robots, which see no landmarks, keep their own cameras' bias against teammates that no
-///   longer share it.
+///   from the landmarks they see, not from the truth ([`RANGE_SCALE_RATE`]; they learn from
+///   landmarks beyond 3 m only, since the broadcast's 0.15 m floor is also the error the
+///   learning assumes, see `ParticleFilter::range_scale`). It is off by default. At seed 1
+///   it makes robot 2 and the paper mode better (robot 2 0.200 → 0.157 m, dependent mean
+///   0.50 → 0.42 m) but the every-teammate mode worse (0.341 → 0.359 m, over the 0.35 m
+///   target): the dependent robots, which see no landmarks, keep their own cameras' bias
+///   against teammates that no longer share it. Over seeds 1 to 3 the every-teammate mean is
+///   0.378 m fixed and 0.351 m learned: that mode's figure moves by more from seed to seed
+///   than the learning moves it.
 /// - Recovery injects only on a deep collapse (w_fast < 0.1 w_slow): on this data the milder
 ///   AMCL trigger replaced good particles of dependent robots after a few poor sightings.
 pub fn filter_config(bounds: Bounds) -> FilterConfig {

@@ -126,8 +126,9 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
 /// The cameras' range scale, learned online from the landmarks (no ground truth): it finds the
 /// bias that Vicon shows (after the depth correction, measured range over true range, mean of
 /// every landmark sighting: robot 1 1.029, robot 2 1.053), and it makes robot 2 and the paper
-/// mode better. It is not the replay's default because it makes the every-teammate mode worse:
-/// the dependent robots, which see no landmarks, keep their own cameras' bias.
+/// mode better. It is not the replay's default because, at this seed, it makes the
+/// every-teammate mode worse, over its target: the dependent robots, which see no landmarks,
+/// keep their own cameras' bias.
 #[test]
 fn mrclam_dataset6_range_scale_learning() {
     let Some(dir) = dataset_dir() else { return };
@@ -150,18 +151,19 @@ fn mrclam_dataset6_range_scale_learning() {
             "dependent robots see no landmarks: {x:?}"
         );
     }
-    // Measured: robots 1 and 2 0.148 and 0.180 m (fixed scale: 0.143, 0.200); dependent mean
-    // 0.435 m in paper mode (fixed: 0.499), 0.453 m with every teammate (fixed: 0.341).
+    // Measured: robots 1 and 2 0.148 and 0.157 m, learned scales 1.019 and 1.044 (fixed scale:
+    // 0.143, 0.200); dependent mean 0.421 m in paper mode (fixed: 0.499), 0.359 m with every
+    // teammate (fixed: 0.341).
     assert!(
-        paper.robots[1].rmse_m <= 0.1804 * 1.05,
+        paper.robots[1].rmse_m <= 0.1574 * 1.05,
         "{:?}",
         paper.robots[1]
     );
     assert!(
-        paper.robots[0].rmse_m <= 0.1478 * 1.05,
+        paper.robots[0].rmse_m <= 0.1477 * 1.05,
         "{:?}",
         paper.robots[0]
     );
-    assert!(paper.dependent_mean_rmse_m() <= 0.4348 * 1.12, "{paper:?}");
-    assert!(every.dependent_mean_rmse_m() <= 0.4529 * 1.12, "{every:?}");
+    assert!(paper.dependent_mean_rmse_m() <= 0.4208 * 1.12, "{paper:?}");
+    assert!(every.dependent_mean_rmse_m() <= 0.3590 * 1.12, "{every:?}");
 }

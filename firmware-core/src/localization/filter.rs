@@ -114,7 +114,8 @@ pub struct FilterConfig {
     /// position covariance. A particle set's spread understates the filter's error (finitely
     /// many particles, and errors the models leave out, such as an odometry scale error or a
     /// camera's range bias): teammates that use the broadcast as a landmark (eq. 4) must not
-    /// trust it more than the error it really has.
+    /// trust it more than the error it really has. The range-scale learning counts it too (see
+    /// [`ParticleFilter::range_scale`]).
     pub summary_sigma_floor_m: f32,
     /// Validity: the position standard deviation σ₀ at which the spread factor is ½, metres.
     pub validity_sigma_m: f32,
@@ -941,13 +942,20 @@ impl<const N: usize> ParticleFilter<N> {
     /// by it before the measurement update.
     ///
     /// It is learned from static landmarks only, whose positions are known: before each
-    /// landmark update, when the filter is confident (position spread under 5 % of the
-    /// distance to the landmark, and the landmark at least 1 m away), the ratio of the measured
+    /// landmark update, when the filter is confident (position spread, with
+    /// [`FilterConfig::summary_sigma_floor_m`] added in quadrature, under 5 % of the distance to
+    /// the landmark, and the landmark at least 1 m away), the ratio of the measured
     /// range to the range from the mean position is folded into a running mean at the
     /// configured rate, and the scale is kept within [0.8, 1.25]. A ratio outside
     /// [0.5, 2] is a misread and is not learned. The prior estimate is used, not the
     /// updated one, so that a sighting cannot confirm itself; the bias the range error leaves in
     /// the mean position shrinks as the scale converges, since bearings, unbiased, pin it.
+    ///
+    /// Why the floor: a mean position off by e along the line of sight makes the ratio off by
+    /// e/d, and the particles' spread understates e. Without the floor, landmarks 1 to 2 m away
+    /// taught the scale the position error (on MRCLAM, robot 1 learned 1.04 to 1.06 against a
+    /// true 1.03); with it, a filter that admits an error of σ learns only from landmarks
+    /// beyond σ / 5 % (3 m for the replay's 0.15 m).
     pub fn range_scale(&self) -> f32 {
         self.range_scale
     }
@@ -968,8 +976,10 @@ impl<const N: usize> ParticleFilter<N> {
         let var = fastmath::max(m2 - (mx * mx + my * my), 0.0);
         let (dx, dy) = (landmark.x - mx, landmark.y - my);
         let d = fastmath::sqrt(dx * dx + dy * dy);
+        // The spread understates the error (see `summary_sigma_floor_m`): the floor is added.
+        let floor = self.config.summary_sigma_floor_m;
         let spread_limit = MAX_RELATIVE_SPREAD * d;
-        if d < MIN_DISTANCE_M || var > spread_limit * spread_limit {
+        if d < MIN_DISTANCE_M || var + floor * floor > spread_limit * spread_limit {
             return;
         }
         let ratio = measured / d;
