@@ -71,6 +71,10 @@ pub struct Args {
     /// (`FilterConfig::range_scale_rate` = 0.01; off by default, see the replay's docs).
     #[arg(long)]
     pub learn_range_scale: bool,
+    /// Apply each velocity record this many milliseconds after its timestamp (the robots'
+    /// actuation latency; 0 by default, see [`ReplayConfig::command_delay_us`]).
+    #[arg(long, default_value_t = 0)]
+    pub command_delay_ms: u32,
 }
 
 /// Which teammates a dependent robot uses.
@@ -109,6 +113,17 @@ pub struct ReplayConfig {
     /// ([`firmware_core::localization::ParticleFilter::range_scale`]); only the independent
     /// robots see landmarks, so only they learn.
     pub learn_range_scale: bool,
+    /// The odometer applies each velocity record this long after its timestamp, µs.
+    ///
+    /// The records are the *commanded* velocities, logged when sent; the robots follow them
+    /// about 0.2 s later. Against Vicon, the commanded turn rate matches the measured one best
+    /// 0.2 to 0.25 s later on all five robots (the forward speed 0.25 to 0.3 s later), and over
+    /// 1 s windows the heading-change error is 2.5 times smaller at 0.225 s than at 0, while
+    /// camera timestamps match Vicon to 0.05 s. Over seeds 1 to 12, with 225 ms and the learned
+    /// range scale, robot 1 improves (0.156 → 0.143 m mean), robot 2 a little (0.175 →
+    /// 0.167 m), the dependent robots not beyond the seed-to-seed spread (paper 0.480 → 0.467,
+    /// every teammate 0.355 → 0.364 m). 0, the records as logged, by default.
+    pub command_delay_us: i64,
 }
 
 /// The dataset's "range" is the barcode's depth along the camera axis, not its distance:
@@ -292,10 +307,12 @@ struct Odometer<'a> {
     t: i64,
     pending: (f64, f64, f64),
     dead_reckoning: (f64, f64, f64),
+    /// Each record takes effect this long after its timestamp, µs.
+    delay: i64,
 }
 
 impl<'a> Odometer<'a> {
-    fn new(records: &'a [(i64, f64, f64)], t0: i64, start: (f64, f64, f64)) -> Self {
+    fn new(records: &'a [(i64, f64, f64)], t0: i64, start: (f64, f64, f64), delay: i64) -> Self {
         Self {
             records,
             next: 0,
@@ -304,12 +321,16 @@ impl<'a> Odometer<'a> {
             t: t0,
             pending: (0.0, 0.0, 0.0),
             dead_reckoning: start,
+            delay,
         }
     }
 
     fn advance_to(&mut self, t: i64) {
         while self.t < t {
-            let next_change = self.records.get(self.next).map_or(i64::MAX, |r| r.0);
+            let next_change = self
+                .records
+                .get(self.next)
+                .map_or(i64::MAX, |r| r.0 + self.delay);
             if next_change <= self.t {
                 let r = self.records[self.next];
                 self.v = r.1;
@@ -523,7 +544,12 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
         )?);
         f.init_pose(Pose::new(x as f32, y as f32, th as f32), 0.1, 0.1)?;
         filters.push(f);
-        odometers.push(Odometer::new(&robot.odometry, 0, (x, y, th)));
+        odometers.push(Odometer::new(
+            &robot.odometry,
+            0,
+            (x, y, th),
+            config.command_delay_us,
+        ));
     }
     let key = TeamKey(*b"mrclam replay 16");
     let mut links: Vec<Link<8>> = (0..ROBOTS)
@@ -720,6 +746,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             range_only: args.range_only,
             raw_range: args.raw_range,
             learn_range_scale: args.learn_range_scale,
+            command_delay_us: i64::from(args.command_delay_ms) * 1000,
         };
         modes.insert(mode.name().into(), json_result(&replay(&data, &config)?));
     }
@@ -738,10 +765,31 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "teammate_markers": if args.range_only { "range_only" } else { "range_bearing" },
         "ranges": if args.raw_range { "as recorded" } else { "recorded depth / cos(bearing)" },
         "range_scale": if args.learn_range_scale { "learned from landmarks" } else { "fixed at 1" },
+        "command_delay_ms": args.command_delay_ms,
         "misreads_dropped": data.misreads,
         "evaluation": evaluation,
         "modes": modes,
     });
     println!("{line}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_odometer_applies_each_record_after_the_delay() {
+        // 0.1 m/s from t = 0 to 1 s, then stop; read at 1.1 s.
+        let records = [(0, 0.1, 0.0), (1_000_000, 0.0, 0.0)];
+        let mut prompt = Odometer::new(&records, 0, (0.0, 0.0, 0.0), 0);
+        prompt.advance_to(1_100_000);
+        assert!((prompt.take().dx - 0.1).abs() < 1e-6);
+        // With 0.2 s of latency the robot has only been moving since 0.2 s, and still is.
+        let mut late = Odometer::new(&records, 0, (0.0, 0.0, 0.0), 200_000);
+        late.advance_to(1_100_000);
+        assert!((late.take().dx - 0.09).abs() < 1e-6);
+        late.advance_to(2_000_000);
+        assert!((late.take().dx - 0.01).abs() < 1e-6);
+    }
 }

@@ -45,6 +45,7 @@ fn replay_with(data: &mrclam::Dataset, mode: Mode, learn_range_scale: bool) -> R
         range_only: false,
         raw_range: false,
         learn_range_scale,
+        command_delay_us: 0,
     };
     mrclam::replay(data, &config).expect("replay")
 }
