@@ -13,7 +13,8 @@
 //! Everything runs in one global time order: odometry, camera sightings, broadcasts (a
 //! round-robin of 100 ms slots, so each robot broadcasts every 500 ms), and a 10 Hz control
 //! tick. The odometer integrates the recorded velocity commands exactly (constant v and ω
-//! between records) and hands the filter the accumulated delta at each predict, as a HAL would.
+//! between records, each from its timestamp or, with `--command-delay-ms`, that much later) and
+//! hands the filter the accumulated delta at each predict, as a HAL would.
 //!
 //! **What each robot knows at the start**: its ground-truth pose at the replay's start (the
 //! first odometry record of any robot), as dead reckoning does too. The filter draws its
