@@ -13,7 +13,8 @@
 //! Everything runs in one global time order: odometry, camera sightings, broadcasts (a
 //! round-robin of 100 ms slots, so each robot broadcasts every 500 ms), and a 10 Hz control
 //! tick. The odometer integrates the recorded velocity commands exactly (constant v and ω
-//! between records) and hands the filter the accumulated delta at each predict, as a HAL would.
+//! between records, each from its timestamp or, with `--command-delay-ms`, that much later) and
+//! hands the filter the accumulated delta at each predict, as a HAL would.
 //!
 //! **What each robot knows at the start**: its ground-truth pose at the replay's start (the
 //! first odometry record of any robot), as dead reckoning does too. The filter draws its
@@ -41,7 +42,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// The rate of the range-scale learning with [`ReplayConfig::learn_range_scale`]: a time
-/// constant of about 100 landmark sightings (45 s for robot 2).
+/// constant of about 100 of the landmark sightings it learns from.
 pub const RANGE_SCALE_RATE: f32 = 0.01;
 
 /// Robots in the dataset.
@@ -71,6 +72,10 @@ pub struct Args {
     /// (`FilterConfig::range_scale_rate` = 0.01; off by default, see the replay's docs).
     #[arg(long)]
     pub learn_range_scale: bool,
+    /// Apply each velocity record this many milliseconds after its timestamp (the robots'
+    /// actuation latency; 0 by default, see [`ReplayConfig::command_delay_us`]).
+    #[arg(long, default_value_t = 0)]
+    pub command_delay_ms: u32,
 }
 
 /// Which teammates a dependent robot uses.
@@ -109,6 +114,17 @@ pub struct ReplayConfig {
     /// ([`firmware_core::localization::ParticleFilter::range_scale`]); only the independent
     /// robots see landmarks, so only they learn.
     pub learn_range_scale: bool,
+    /// The odometer applies each velocity record this long after its timestamp, µs.
+    ///
+    /// The records are the *commanded* velocities, logged when sent; the robots follow them
+    /// about 0.2 s later. Against Vicon, the commanded turn rate matches the measured one best
+    /// 0.2 to 0.25 s later on all five robots (the forward speed 0.25 to 0.3 s later), and over
+    /// 1 s windows the heading-change error is 2.5 times smaller at 0.225 s than at 0, while
+    /// camera timestamps match Vicon to 0.05 s. Over seeds 1 to 12, with 225 ms and the learned
+    /// range scale, robot 1 improves (0.156 → 0.143 m mean), robot 2 a little (0.175 →
+    /// 0.167 m), the dependent robots not beyond the seed-to-seed spread (paper 0.480 → 0.467,
+    /// every teammate 0.355 → 0.364 m). 0, the records as logged, by default.
+    pub command_delay_us: i64,
 }
 
 /// The dataset's "range" is the barcode's depth along the camera axis, not its distance:
@@ -292,10 +308,12 @@ struct Odometer<'a> {
     t: i64,
     pending: (f64, f64, f64),
     dead_reckoning: (f64, f64, f64),
+    /// Each record takes effect this long after its timestamp, µs.
+    delay: i64,
 }
 
 impl<'a> Odometer<'a> {
-    fn new(records: &'a [(i64, f64, f64)], t0: i64, start: (f64, f64, f64)) -> Self {
+    fn new(records: &'a [(i64, f64, f64)], t0: i64, start: (f64, f64, f64), delay: i64) -> Self {
         Self {
             records,
             next: 0,
@@ -304,12 +322,16 @@ impl<'a> Odometer<'a> {
             t: t0,
             pending: (0.0, 0.0, 0.0),
             dead_reckoning: start,
+            delay,
         }
     }
 
     fn advance_to(&mut self, t: i64) {
         while self.t < t {
-            let next_change = self.records.get(self.next).map_or(i64::MAX, |r| r.0);
+            let next_change = self
+                .records
+                .get(self.next)
+                .map_or(i64::MAX, |r| r.0 + self.delay);
             if next_change <= self.t {
                 let r = self.records[self.next];
                 self.v = r.1;
@@ -413,11 +435,15 @@ impl ReplayResult {
 /// - Each camera reads ranges a few percent long (after [`depth_to_range`], against Vicon:
 ///   robot 1 +2.9 %, robot 2 +5.3 %, alike for every landmark, while bearings are unbiased to
 ///   0.005 rad). With [`ReplayConfig::learn_range_scale`] the filters learn that scale online
-///   from the landmarks they see, not from the truth ([`RANGE_SCALE_RATE`]). It is off by
-///   default: it makes robot 2 and the paper mode better (robot 2 0.200 → 0.180 m, dependent
-///   mean 0.50 → 0.43 m) but the every-teammate mode worse (0.34 → 0.45 m), since the dependent
-///   robots, which see no landmarks, keep their own cameras' bias against teammates that no
-///   longer share it.
+///   from the landmarks they see, not from the truth ([`RANGE_SCALE_RATE`]; they learn from
+///   landmarks beyond 3 m only, since the broadcast's 0.15 m floor is also the error the
+///   learning assumes, see `ParticleFilter::range_scale`). It is off by default. At seed 1
+///   it makes robot 2 and the paper mode better (robot 2 0.200 → 0.157 m, dependent mean
+///   0.50 → 0.42 m) but the every-teammate mode worse (0.341 → 0.359 m, over the 0.35 m
+///   target): the dependent robots, which see no landmarks, keep their own cameras' bias
+///   against teammates that no longer share it. Over seeds 1 to 3 the every-teammate mean is
+///   0.378 m fixed and 0.351 m learned: that mode's figure moves by more from seed to seed
+///   than the learning moves it.
 /// - Recovery injects only on a deep collapse (w_fast < 0.1 w_slow): on this data the milder
 ///   AMCL trigger replaced good particles of dependent robots after a few poor sightings.
 pub fn filter_config(bounds: Bounds) -> FilterConfig {
@@ -519,7 +545,12 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
         )?);
         f.init_pose(Pose::new(x as f32, y as f32, th as f32), 0.1, 0.1)?;
         filters.push(f);
-        odometers.push(Odometer::new(&robot.odometry, 0, (x, y, th)));
+        odometers.push(Odometer::new(
+            &robot.odometry,
+            0,
+            (x, y, th),
+            config.command_delay_us,
+        ));
     }
     let key = TeamKey(*b"mrclam replay 16");
     let mut links: Vec<Link<8>> = (0..ROBOTS)
@@ -716,6 +747,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             range_only: args.range_only,
             raw_range: args.raw_range,
             learn_range_scale: args.learn_range_scale,
+            command_delay_us: i64::from(args.command_delay_ms) * 1000,
         };
         modes.insert(mode.name().into(), json_result(&replay(&data, &config)?));
     }
@@ -734,10 +766,31 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "teammate_markers": if args.range_only { "range_only" } else { "range_bearing" },
         "ranges": if args.raw_range { "as recorded" } else { "recorded depth / cos(bearing)" },
         "range_scale": if args.learn_range_scale { "learned from landmarks" } else { "fixed at 1" },
+        "command_delay_ms": args.command_delay_ms,
         "misreads_dropped": data.misreads,
         "evaluation": evaluation,
         "modes": modes,
     });
     println!("{line}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_odometer_applies_each_record_after_the_delay() {
+        // 0.1 m/s from t = 0 to 1 s, then stop; read at 1.1 s.
+        let records = [(0, 0.1, 0.0), (1_000_000, 0.0, 0.0)];
+        let mut prompt = Odometer::new(&records, 0, (0.0, 0.0, 0.0), 0);
+        prompt.advance_to(1_100_000);
+        assert!((prompt.take().dx - 0.1).abs() < 1e-6);
+        // With 0.2 s of latency the robot has only been moving since 0.2 s, and still is.
+        let mut late = Odometer::new(&records, 0, (0.0, 0.0, 0.0), 200_000);
+        late.advance_to(1_100_000);
+        assert!((late.take().dx - 0.09).abs() < 1e-6);
+        late.advance_to(2_000_000);
+        assert!((late.take().dx - 0.01).abs() < 1e-6);
+    }
 }
