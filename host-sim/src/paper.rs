@@ -342,9 +342,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         (
             "diamond4 time to F = 90°".to_string(),
             format!(
-                "with α {} s, without {} s",
-                summary["diamond4"]["with_alpha"]["time_to_F90_s"],
-                summary["diamond4"]["without_alpha"]["time_to_F90_s"]
+                "with α {}, without {}",
+                seconds_or_never(&summary["diamond4"]["with_alpha"]["time_to_F90_s"]),
+                seconds_or_never(&summary["diamond4"]["without_alpha"]["time_to_F90_s"])
             ),
         ),
         (
@@ -372,4 +372,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         &rows,
     );
     Ok(())
+}
+
+/// A time from the summary as "22.5 s", or "never" where it is null (F never reached 90°).
+fn seconds_or_never(v: &Value) -> String {
+    v.as_f64()
+        .map_or_else(|| "never".to_string(), |t| format!("{t} s"))
 }
