@@ -3,7 +3,8 @@
 
 LTO inlines most of the firmware into a few symbols, so `nm --size-sort` says little; this
 attributes every instruction's bytes to the source file and function of its innermost inlined
-frame (llvm-symbolizer), and to each crate.
+frame (llvm-symbolizer), and to each crate, and lists our functions inlined at many call sites
+(the candidates for `#[inline(never)]` when they are cold).
 
     tools/sizemap.py target/thumbv7em-none-eabihf/release/robot [--top 40]
 """
@@ -38,6 +39,9 @@ def main():
     by_crate = collections.Counter()
     by_outer = collections.Counter()
     by_owner = collections.Counter()
+    # Our functions inlined into others: bytes over all copies, and the call sites they came from.
+    inlined = collections.Counter()
+    inlined_sites = collections.defaultdict(set)
     for a, n, chunk in zip(addrs, sizes, sym.split("\n\n")):
         rows = chunk.strip().splitlines()
         if len(rows) < 2:
@@ -57,6 +61,12 @@ def main():
                 owner = g
                 break
         by_owner[owner] += n
+        # rows alternate function and location, innermost first; the last pair is not inlined.
+        for i in range(0, len(rows) - 2, 2):
+            g = re.sub(r"::h[0-9a-f]{16}$", "", rows[i])
+            if g.startswith(("firmware_core::", "firmware_mcu::", "protocol::")):
+                inlined[g[:110]] += n
+                inlined_sites[g[:110]].add(rows[i + 3])
     total = sum(sizes)
     print(f"code bytes: {total}")
     for title, c in (("crate", by_crate), ("file", by_file), ("our file, std inlined", by_owner), ("function (innermost)", by_func),
@@ -64,6 +74,12 @@ def main():
         print(f"\n== by {title} ==")
         for k, v in c.most_common(args.top):
             print(f"{v:>8} {100 * v / total:5.1f}%  {k}")
+    # Where `#[inline(never)]` on cold code pays: a function copied into many call sites.
+    print("\n== our functions inlined at 3 or more call sites: bytes, sites, bytes a copy ==")
+    rows = sorted(((v, len(inlined_sites[k]), k) for k, v in inlined.items()
+                   if len(inlined_sites[k]) >= 3), reverse=True)
+    for v, sites, k in rows[:args.top]:
+        print(f"{v:>8} {sites:4} {v // sites:6}  {k}")
 
 
 def short(loc):
