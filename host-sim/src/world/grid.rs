@@ -1,7 +1,7 @@
 //! A uniform spatial hash grid over robot positions: neighbour queries in time proportional to
 //! the neighbours, so a world step costs about linear time in the number of robots.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 
 use super::geometry::P2;
 
@@ -9,7 +9,8 @@ use super::geometry::P2;
 #[derive(Debug, Clone)]
 pub struct Grid {
     cell: f64,
-    cells: HashMap<(i32, i32), Vec<usize>>,
+    // Fx, not SipHash: a camera frame looks up dozens of cells, and the keys are our own.
+    cells: FxHashMap<(i32, i32), Vec<usize>>,
 }
 
 impl Grid {
@@ -17,7 +18,7 @@ impl Grid {
     pub fn new(cell: f64) -> Self {
         Self {
             cell: cell.max(1e-3),
-            cells: HashMap::new(),
+            cells: FxHashMap::default(),
         }
     }
 

@@ -35,6 +35,8 @@ pub struct World {
     grid: Grid,
     /// Landmarks bucketed like the robots (they never move).
     landmark_grid: Grid,
+    /// The largest body radius, for neighbour queries (bodies keep their specs for the run).
+    max_body_radius: f64,
 }
 
 /// Parting and touching again within this long is one collision, seconds.
@@ -56,7 +58,13 @@ impl World {
             new_contacts: Vec::new(),
             grid: Grid::new(4.0),
             landmark_grid: Grid::new(4.0),
+            max_body_radius: 0.0,
         };
+        world.max_body_radius = world
+            .bodies
+            .iter()
+            .map(|b| b.spec.radius)
+            .fold(0.0, f64::max);
         let landmark_positions: Vec<P2> = world.landmarks.iter().map(|l| l.1).collect();
         world.landmark_grid.rebuild(landmark_positions);
         world.reindex();
@@ -69,20 +77,12 @@ impl World {
         self.grid.rebuild(positions);
     }
 
-    /// The largest body radius (for neighbour queries).
-    fn max_radius(&self) -> f64 {
-        self.bodies
-            .iter()
-            .map(|b| b.spec.radius)
-            .fold(0.0, f64::max)
-    }
-
     /// Moves every live body by its actuation for `dt` seconds, within its limits. A body that
     /// would overlap an obstacle or another body stays where it is (and the contact is counted
     /// once when it starts). Returns each body's true increment (zero when blocked or dead).
     pub fn step(&mut self, actuations: &[Actuation], dt: f64) -> Vec<Increment> {
         let mut increments = vec![Increment::default(); self.bodies.len()];
-        let reach = 2.0 * self.max_radius()
+        let reach = 2.0 * self.max_body_radius
             + 2.0
                 * dt
                 * self

@@ -143,8 +143,11 @@ impl World {
             }
         }
         if clear {
-            self.grid.near(origin, d, |j| {
-                if j != from && Some(j) != target_body {
+            // A body that cuts the segment has its centre within half its length and a radius of
+            // the segment's middle: a quarter of the cells of a query round the origin.
+            let middle = origin + (target - origin).scale(0.5);
+            self.grid.near(middle, 0.5 * d + self.max_body_radius, |j| {
+                if clear && j != from && Some(j) != target_body {
                     let b = &self.bodies[j];
                     let surface = d - b.spec.radius;
                     if super::geometry::ray_circle(origin, dir, b.position, b.spec.radius)
