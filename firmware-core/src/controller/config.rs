@@ -351,3 +351,49 @@ impl ControllerConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn valid() -> ControllerConfig {
+        ControllerConfig::new(
+            RobotId(0),
+            Role::Independent,
+            Body::Wheeled,
+            TeamKey([7; 16]),
+        )
+    }
+
+    #[test]
+    fn each_part_of_a_bad_config_is_named() {
+        assert_eq!(valid().validate(), Ok(()));
+
+        // The avoider's parameters are checked as the avoider would check them, by name.
+        let mut c = valid();
+        c.avoider.cruise_speed = f32::NAN;
+        assert_eq!(c.validate(), Err(ConfigError::Avoider("cruise_speed")));
+        let mut c = valid();
+        c.avoider.min_speed = c.avoider.cruise_speed * 2.0;
+        assert_eq!(c.validate(), Err(ConfigError::Avoider("min_speed")));
+        let mut c = valid();
+        c.avoider.teammate_share = -0.1;
+        assert_eq!(c.validate(), Err(ConfigError::Avoider("teammate_share")));
+
+        // Body limits, one field at a time (each goes through the same bound).
+        let mut c = valid();
+        if let BodySpec::Wheeled(s) = &mut c.body {
+            s.max_accel = 0.0;
+        }
+        assert_eq!(c.validate(), Err(ConfigError::Body("max_accel")));
+        let mut c = valid();
+        if let BodySpec::Wheeled(s) = &mut c.body {
+            s.max_wheel_speed = f32::INFINITY;
+        }
+        assert_eq!(c.validate(), Err(ConfigError::Body("max_wheel_speed")));
+
+        let mut c = valid();
+        c.radius_m = 6.0;
+        assert_eq!(c.validate(), Err(ConfigError::Field("radius_m")));
+    }
+}
