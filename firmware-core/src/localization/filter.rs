@@ -110,6 +110,24 @@ pub struct FilterConfig {
     pub teammate_speed_m_s: f32,
     /// Teammate beliefs older than this are refused ([`UpdateError::StaleBelief`]), seconds.
     pub teammate_max_age_s: f32,
+    /// The correlation time τ of a teammate's belief error, seconds; 0 (the default) turns the
+    /// correction off.
+    ///
+    /// Eq. 4 treats every sighting as independent evidence, but a teammate's error is not
+    /// independent from one sighting to the next: its belief is off by much the same offset for
+    /// tens of seconds (on MRCLAM, the broadcasting robots' error autocorrelation is 0.74 to
+    /// 0.81 at 10 s, 0.44 to 0.61 at 20 s). k sightings of one teammate within that time, each
+    /// with its covariance Σ, would together be trusted as Σ/k when they are worth Σ. So the
+    /// filter counts, per teammate, its recent sightings with the hyperbolic weight
+    /// `τ / (τ + Δt)` of a sighting Δt seconds old, and multiplies the teammate's covariance
+    /// (belief and drift; not the sensor's own noise, which is independent) by that count n,
+    /// this sighting included: for sightings every δ ≪ τ, n tends to 1 + τ/δ, and the k sightings
+    /// of τ seconds add up to about one Σ. Two robots that see each other can no longer talk
+    /// each other into a shared, confident error (circular evidence), and a teammate's belief
+    /// can no longer make this filter more confident than that teammate. The counts are kept for
+    /// the [`RECENT_TEAMMATES`] most recently sighted teammates; a sighting of another one
+    /// replaces the stalest.
+    pub teammate_error_time_s: f32,
     /// The σ, metres, that [`ParticleFilter::summary`] adds in quadrature to the particles'
     /// position covariance. A particle set's spread understates the filter's error (finitely
     /// many particles, and errors the models leave out, such as an odometry scale error or a
@@ -171,6 +189,7 @@ impl FilterConfig {
         bounds: Bounds::new(-10.0, -10.0, 10.0, 10.0),
         teammate_speed_m_s: 0.5,
         teammate_max_age_s: 5.0,
+        teammate_error_time_s: 0.0,
         summary_sigma_floor_m: 0.05,
         validity_sigma_m: 0.2,
         validity_horizon_s: 10.0,
@@ -220,8 +239,11 @@ impl FilterConfig {
         if !self.bounds.is_valid() {
             return Err(ConfigError::Bounds);
         }
-        if !(finite_nonneg(&[self.teammate_speed_m_s, self.summary_sigma_floor_m])
-            && self.teammate_max_age_s > 0.0)
+        if !(finite_nonneg(&[
+            self.teammate_speed_m_s,
+            self.summary_sigma_floor_m,
+            self.teammate_error_time_s,
+        ]) && self.teammate_max_age_s > 0.0)
         {
             return Err(ConfigError::Teammate);
         }
@@ -260,8 +282,8 @@ pub enum ConfigError {
     Recovery,
     /// The bounds are empty or not finite.
     Bounds,
-    /// The teammate speed bound or the summary's σ floor is negative, or the maximum age not
-    /// positive.
+    /// The teammate speed bound, the teammate error time or the summary's σ floor is negative
+    /// or not finite, or the maximum age not positive.
     Teammate,
     /// A validity parameter is not positive and finite (the rate not in (0, 1]).
     Validity,
@@ -279,7 +301,7 @@ impl fmt::Display for ConfigError {
             ConfigError::Recovery => "recovery rates must satisfy 0 <= slow < fast <= 1",
             ConfigError::Bounds => "the bounds must be finite and non-empty",
             ConfigError::Teammate => {
-                "teammate speed bound, maximum age or summary sigma floor out of range"
+                "teammate speed bound, error time, maximum age or summary sigma floor out of range"
             }
             ConfigError::Validity => "validity parameters must be positive and finite",
             ConfigError::RangeScale => "the range-scale rate must be in [0, 1)",
@@ -489,6 +511,29 @@ pub struct ParticleFilter<const N: usize> {
     ess: f32,
     /// The camera's range scale as estimated so far (see [`Self::range_scale`]).
     range_scale: f32,
+    /// Recent sightings of teammates, counted (see [`FilterConfig::teammate_error_time_s`]).
+    recent: [TeammateUse; RECENT_TEAMMATES],
+}
+
+/// How many teammates' recent sightings the filter counts for
+/// [`FilterConfig::teammate_error_time_s`] (16 bytes each).
+pub const RECENT_TEAMMATES: usize = 4;
+
+/// A teammate's recent sightings: their weighted count when it was last sighted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TeammateUse {
+    /// The teammate's id; `u8::MAX` for an empty entry.
+    id: u8,
+    count: f32,
+    at: Instant,
+}
+
+impl TeammateUse {
+    const EMPTY: Self = Self {
+        id: u8::MAX,
+        count: 0.0,
+        at: Instant::ZERO,
+    };
 }
 
 /// Whether a sighting's target is where the map says (a static landmark: the range scale can be
@@ -551,6 +596,7 @@ impl<const N: usize> ParticleFilter<N> {
             last_geometry: None,
             ess: N as f32,
             range_scale: 1.0,
+            recent: [TeammateUse::EMPTY; RECENT_TEAMMATES],
         }
     }
 
@@ -590,6 +636,7 @@ impl<const N: usize> ParticleFilter<N> {
             last_geometry = None;
             ess = N as f32;
             range_scale = 1.0;
+            recent = [TeammateUse::EMPTY; RECENT_TEAMMATES];
         }))
     }
 
@@ -645,6 +692,7 @@ impl<const N: usize> ParticleFilter<N> {
         self.last_sighting = None;
         self.last_geometry = None;
         self.ess = N as f32;
+        self.recent = [TeammateUse::EMPTY; RECENT_TEAMMATES];
     }
 
     /// A recovery particle: from the last sighting if there is one since the robot last moved
@@ -781,7 +829,9 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// Measurement update with a teammate's marker (eq. 4): the teammate is a landmark at its
     /// broadcast position whose covariance, widened by how far it may have moved since
-    /// ([`FilterConfig::teammate_speed_m_s`] times the belief's age), widens the likelihood.
+    /// ([`FilterConfig::teammate_speed_m_s`] times the belief's age) and, with
+    /// [`FilterConfig::teammate_error_time_s`], multiplied by the count of this teammate's
+    /// recent sightings, widens the likelihood.
     /// Single-colour markers give range and bearing; sequenced-colour markers range only.
     ///
     /// Range only: one sighting constrains the robot to a ring around the teammate; a second
@@ -826,6 +876,15 @@ impl<const N: usize> ParticleFilter<N> {
         let mut cov = belief.covariance;
         cov.xx += drift * drift;
         cov.yy += drift * drift;
+        let tau = self.config.teammate_error_time_s;
+        if tau > 0.0
+            && let SightingTarget::Robot(id) = sighting.target
+        {
+            let n = self.count_teammate_use(id.0, now, tau);
+            cov.xx *= n;
+            cov.xy *= n;
+            cov.yy *= n;
+        }
         self.update_point(
             sighting,
             belief.position,
@@ -835,6 +894,39 @@ impl<const N: usize> ParticleFilter<N> {
             Target::Uncertain,
             now,
         )
+    }
+
+    /// Counts a sighting of teammate `id` at `now` and returns the weighted count of its recent
+    /// sightings, this one included (at least 1): see [`FilterConfig::teammate_error_time_s`].
+    fn count_teammate_use(&mut self, id: u8, now: Instant, tau: f32) -> f32 {
+        // This teammate's entry if there is one, else an empty one, else the stalest.
+        let slot = self
+            .recent
+            .iter()
+            .position(|u| u.id == id)
+            .or_else(|| self.recent.iter().position(|u| u.id == u8::MAX))
+            .unwrap_or_else(|| {
+                let mut stalest = 0;
+                for (k, u) in self.recent.iter().enumerate() {
+                    if u.at < self.recent[stalest].at {
+                        stalest = k;
+                    }
+                }
+                stalest
+            });
+        let Some(entry) = self.recent.get_mut(slot) else {
+            return 1.0;
+        };
+        let prior = if entry.id == id && now >= entry.at {
+            entry.count * tau / (tau + (now - entry.at).secs_f32())
+        } else if entry.id == id {
+            entry.count // a sighting "before" the last one: the caller's clock went back
+        } else {
+            0.0
+        };
+        let count = prior + 1.0;
+        *entry = TeammateUse { id, count, at: now };
+        count
     }
 
     /// Dispatches a sighting: static landmarks to [`Self::update_landmark`], teammates'
@@ -1315,6 +1407,30 @@ mod tests {
         let fixed = size_of::<ParticleFilter<64>>() - 64 * 26;
         assert_eq!(size_of::<ParticleFilter<512>>(), 512 * 26 + fixed);
         assert!(fixed < 256, "{fixed}");
+    }
+
+    /// With a teammate error time, k sightings of one teammate in quick succession are together
+    /// worth about one of its beliefs: the count grows by one a sighting, decays with time, and
+    /// each teammate has its own.
+    #[test]
+    fn recent_teammate_sightings_are_counted_per_teammate() {
+        let mut f = ParticleFilter::<64>::new(1);
+        let tau = 10.0;
+        let at = |s: i64| Instant::from_micros(s * 1_000_000);
+        assert_eq!(f.count_teammate_use(3, at(0), tau), 1.0);
+        assert_eq!(f.count_teammate_use(3, at(0), tau), 2.0);
+        // 10 s later the two count half: 1 + 1.
+        assert!((f.count_teammate_use(3, at(10), tau) - 2.0).abs() < 1e-6);
+        // Another teammate starts from 1; so do more than RECENT_TEAMMATES of them, evicting
+        // the stalest entry (teammate 3's, the oldest).
+        assert_eq!(f.count_teammate_use(4, at(10), tau), 1.0);
+        for id in 5..5 + RECENT_TEAMMATES as u8 - 1 {
+            assert_eq!(f.count_teammate_use(id, at(11), tau), 1.0);
+        }
+        assert_eq!(f.count_teammate_use(3, at(11), tau), 1.0);
+        // A new start forgets.
+        f.init_uniform();
+        assert_eq!(f.count_teammate_use(4, at(12), tau), 1.0);
     }
 
     #[test]

@@ -78,6 +78,6 @@ pub use belief::{BeliefError, BeliefSummary, Covariance2, TeammateBelief, quanti
 pub use filter::{
     ConfigError, Estimate, FilterConfig, InitError, MAX_COORD_M, MAX_PARTICLES, MAX_SPREAD,
     MAX_STEP_M, MAX_STEP_RAD, MIN_PARTICLES, MotionNoise, ParticleFilter, PredictError,
-    ResampleOutcome, SensorNoise, UpdateError, UpdateReport,
+    RECENT_TEAMMATES, ResampleOutcome, SensorNoise, UpdateError, UpdateReport,
 };
 pub use map::{Bounds, Landmark, LandmarkMap, MapError};
