@@ -76,6 +76,11 @@ pub struct Args {
     /// actuation latency; 0 by default, see [`ReplayConfig::command_delay_us`]).
     #[arg(long, default_value_t = 0)]
     pub command_delay_ms: u32,
+    /// The correlation time of a teammate's belief error, seconds
+    /// (`FilterConfig::teammate_error_time_s`; 0, off, by default: see
+    /// [`ReplayConfig::teammate_error_time_s`]).
+    #[arg(long, default_value_t = 0.0)]
+    pub teammate_error_time_s: f32,
 }
 
 /// Which teammates a dependent robot uses.
@@ -125,6 +130,24 @@ pub struct ReplayConfig {
     /// 0.167 m), the dependent robots not beyond the seed-to-seed spread (paper 0.480 → 0.467,
     /// every teammate 0.355 → 0.364 m). 0, the records as logged, by default.
     pub command_delay_us: i64,
+    /// `FilterConfig::teammate_error_time_s` of every filter: a teammate's repeated sightings
+    /// within about this many seconds are together trusted as one of its beliefs, not as
+    /// independent evidence. 0 (off) by default.
+    ///
+    /// What it corrects: robot 4 sights teammates 373 times, in bursts of one teammate at a
+    /// time every 0.25 s, between gaps of up to 156 s; each burst collapsed its particles'
+    /// heading spread to 0.02 to 0.05 rad around a heading wrong by 0.15 to 0.25 rad, and a wrong
+    /// heading at the start of a gap is what the gap turns into metres. In every-teammate mode,
+    /// robots 4 and 5 sighting each other (seed 2, t = 584 to 600 s) talked each other into a
+    /// shared error: robot 5 broadcast σ 0.15 m (the floor) with an error of 0.8 m. With 10 s the
+    /// dependent robots' broadcasts become consistent (seed 2: robot 5's mean normalized error
+    /// squared per axis 1.47 → 0.48, robot 4's 1.49 → 0.95), and over seeds 1 to 24 the paper
+    /// mode's dependent mean improves from 0.529 to 0.481 m (worst seed 0.725 → 0.542 m, so the
+    /// 0.6 m target holds at every seed). The every-teammate mode does not improve (0.357 →
+    /// 0.360 m over seeds 1 to 24, 0.341 → 0.358 m at seed 1): most of robot 4's error is its
+    /// odometry in the gaps (from the true pose at its start, the 156 s gap alone is 0.82 m RMS,
+    /// a sixth of the run), which no sighting model changes. Hence off by default.
+    pub teammate_error_time_s: f32,
 }
 
 /// The dataset's "range" is the barcode's depth along the camera axis, not its distance:
@@ -528,6 +551,7 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
     if config.learn_range_scale {
         fc.range_scale_rate = RANGE_SCALE_RATE;
     }
+    fc.teammate_error_time_s = config.teammate_error_time_s;
     let t_end = data
         .robots
         .iter()
@@ -748,6 +772,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             raw_range: args.raw_range,
             learn_range_scale: args.learn_range_scale,
             command_delay_us: i64::from(args.command_delay_ms) * 1000,
+            teammate_error_time_s: args.teammate_error_time_s,
         };
         modes.insert(mode.name().into(), json_result(&replay(&data, &config)?));
     }
@@ -767,6 +792,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "ranges": if args.raw_range { "as recorded" } else { "recorded depth / cos(bearing)" },
         "range_scale": if args.learn_range_scale { "learned from landmarks" } else { "fixed at 1" },
         "command_delay_ms": args.command_delay_ms,
+        "teammate_error_time_s": args.teammate_error_time_s,
         "misreads_dropped": data.misreads,
         "evaluation": evaluation,
         "modes": modes,
