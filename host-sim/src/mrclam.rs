@@ -139,14 +139,15 @@ pub struct ReplayConfig {
     /// heading spread to 0.02 to 0.05 rad around a heading wrong by 0.15 to 0.25 rad, and a wrong
     /// heading at the start of a gap is what the gap turns into metres. In every-teammate mode,
     /// robots 4 and 5 sighting each other (seed 2, t = 584 to 600 s) talked each other into a
-    /// shared error: robot 5 broadcast σ 0.15 m (the floor) with an error of 0.8 m. With 10 s the
-    /// dependent robots' broadcasts become consistent (seed 2: robot 5's mean normalized error
-    /// squared per axis 1.47 → 0.48, robot 4's 1.49 → 0.95), and over seeds 1 to 24 the paper
-    /// mode's dependent mean improves from 0.529 to 0.481 m (worst seed 0.725 → 0.542 m, so the
-    /// 0.6 m target holds at every seed). The every-teammate mode does not improve (0.357 →
-    /// 0.360 m over seeds 1 to 24, 0.341 → 0.358 m at seed 1): most of robot 4's error is its
-    /// odometry in the gaps (from the true pose at its start, the 156 s gap alone is 0.82 m RMS,
-    /// a sixth of the run), which no sighting model changes. Hence off by default.
+    /// shared error: robot 5 broadcast σ 0.15 m (the floor) with an error of 0.8 m. With 10 s,
+    /// over seeds 1 to 12, the paper mode's dependent mean improves from 0.540 to 0.483 m (worst
+    /// seed 0.697 → 0.541 m, so the 0.6 m target holds at every seed; seeds 1 to 24: 0.529 →
+    /// 0.489 m, worst 0.725 → 0.587 m). The every-teammate mode does not improve (0.368 → 0.376
+    /// m over seeds 1 to 12, 0.357 → 0.373 m over 1 to 24; 0.341 → 0.336 m at seed 1): most of
+    /// robot 4's error is its odometry in the gaps (from the true pose at its start, the 156 s
+    /// gap alone is 0.82 m RMS, a sixth of the run), which no sighting model changes, and its
+    /// figure moves by ±0.01 m with any change of the particles' random draws. Hence off by
+    /// default.
     pub teammate_error_time_s: f32,
 }
 

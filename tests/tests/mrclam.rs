@@ -179,10 +179,10 @@ fn mrclam_dataset6_range_scale_learning() {
 
 /// The teammate error time (10 s, opt-in): a teammate's repeated sightings count as one of its
 /// beliefs, not as independent evidence. It makes the paper mode robust (over seeds 1 to 12 the
-/// dependent mean goes from 0.540 to 0.484 m, the worst seed from 0.697 to 0.512 m, so that the
-/// 0.6 m target holds at every seed) and leaves the every-teammate mode where it was (0.368 and
-/// 0.369 m over seeds 1 to 12; 0.341 → 0.358 m at seed 1, over the 0.35 m target), which is
-/// why it is not the default. Seed 7 is the one where the default misses the paper target.
+/// dependent mean goes from 0.540 to 0.483 m, the worst seed from 0.697 to 0.541 m, so that the
+/// 0.6 m target holds at every seed) but not the every-teammate mode (0.368 → 0.376 m over seeds
+/// 1 to 12), which is why it is not the default. Seed 7 is the one where the default misses the
+/// paper target.
 #[test]
 fn mrclam_dataset6_teammate_error_time() {
     let Some(dir) = dataset_dir() else { return };
@@ -197,8 +197,8 @@ fn mrclam_dataset6_teammate_error_time() {
     print(&paper);
     print(&every);
     // Measured at seed 1: independent robots unchanged (they see no teammates' markers in this
-    // replay's roles); dependent 0.429, 0.674, 0.384 m, mean 0.4955 m in paper mode; 0.238,
-    // 0.518, 0.318 m, mean 0.3581 m with every teammate.
+    // replay's roles); dependent 0.498, 0.653, 0.385 m, mean 0.5119 m in paper mode; 0.218,
+    // 0.446, 0.345 m, mean 0.3363 m with every teammate.
     for (x, measured) in paper.robots.iter().take(2).zip([0.1433, 0.2000]) {
         assert!(
             x.rmse_m <= measured * 1.01,
@@ -206,11 +206,11 @@ fn mrclam_dataset6_teammate_error_time() {
             x.robot
         );
     }
-    assert!(paper.dependent_mean_rmse_m() <= 0.4955 * 1.12, "{paper:?}");
-    assert!(every.dependent_mean_rmse_m() <= 0.3581 * 1.12, "{every:?}");
-    // Seed 7: the default misses the paper target (0.697 m); with the correction, 0.454 m.
+    assert!(paper.dependent_mean_rmse_m() <= 0.5119 * 1.12, "{paper:?}");
+    assert!(every.dependent_mean_rmse_m() <= 0.3363 * 1.12, "{every:?}");
+    // Seed 7: the default misses the paper target (0.697 m); with the correction, 0.470 m.
     let seed7 = replay_config(&data, &with(Mode::Paper, 7));
     print(&seed7);
-    assert!(seed7.dependent_mean_rmse_m() <= 0.4536 * 1.12, "{seed7:?}");
+    assert!(seed7.dependent_mean_rmse_m() <= 0.4698 * 1.12, "{seed7:?}");
     assert!(seed7.dependent_mean_rmse_m() <= 0.6, "{seed7:?}");
 }

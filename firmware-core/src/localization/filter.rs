@@ -124,9 +124,9 @@ pub struct FilterConfig {
     /// this sighting included: for sightings every δ ≪ τ, n tends to 1 + τ/δ, and the k sightings
     /// of τ seconds add up to about one Σ. Two robots that see each other can no longer talk
     /// each other into a shared, confident error (circular evidence), and a teammate's belief
-    /// can no longer make this filter more confident than that teammate. The counts are kept for
-    /// the [`RECENT_TEAMMATES`] most recently sighted teammates; a sighting of another one
-    /// replaces the stalest.
+    /// can no longer make this filter more confident than that teammate. Counts are kept for
+    /// [`RECENT_TEAMMATES`] teammates; a sighting of another one takes the entry with the
+    /// smallest count.
     pub teammate_error_time_s: f32,
     /// The σ, metres, that [`ParticleFilter::summary`] adds in quadrature to the particles'
     /// position covariance. A particle set's spread understates the filter's error (finitely
@@ -511,29 +511,31 @@ pub struct ParticleFilter<const N: usize> {
     ess: f32,
     /// The camera's range scale as estimated so far (see [`Self::range_scale`]).
     range_scale: f32,
-    /// Recent sightings of teammates, counted (see [`FilterConfig::teammate_error_time_s`]).
+    /// Recent sightings of teammates, counted (see [`FilterConfig::teammate_error_time_s`]),
+    /// as of `recent_at_ms` (milliseconds of the filter's clock, wrapping).
     recent: [TeammateUse; RECENT_TEAMMATES],
+    recent_at_ms: u32,
 }
 
 /// How many teammates' recent sightings the filter counts for
-/// [`FilterConfig::teammate_error_time_s`] (16 bytes each).
-pub const RECENT_TEAMMATES: usize = 4;
+/// [`FilterConfig::teammate_error_time_s`] (4 bytes each, and 4 for the time of the count).
+pub const RECENT_TEAMMATES: usize = 3;
 
-/// A teammate's recent sightings: their weighted count when it was last sighted.
+/// A teammate's recent sightings: their weighted count, in 1/64ths (up to 1024: a teammate
+/// sighted 10 times a second with τ = 100 s).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct TeammateUse {
     /// The teammate's id; `u8::MAX` for an empty entry.
     id: u8,
-    count: f32,
-    at: Instant,
+    count: u16,
 }
 
 impl TeammateUse {
     const EMPTY: Self = Self {
         id: u8::MAX,
-        count: 0.0,
-        at: Instant::ZERO,
+        count: 0,
     };
+    const UNIT: f32 = 64.0;
 }
 
 /// Whether a sighting's target is where the map says (a static landmark: the range scale can be
@@ -597,6 +599,7 @@ impl<const N: usize> ParticleFilter<N> {
             ess: N as f32,
             range_scale: 1.0,
             recent: [TeammateUse::EMPTY; RECENT_TEAMMATES],
+            recent_at_ms: 0,
         }
     }
 
@@ -637,6 +640,7 @@ impl<const N: usize> ParticleFilter<N> {
             ess = N as f32;
             range_scale = 1.0;
             recent = [TeammateUse::EMPTY; RECENT_TEAMMATES];
+            recent_at_ms = 0;
         }))
     }
 
@@ -693,6 +697,7 @@ impl<const N: usize> ParticleFilter<N> {
         self.last_geometry = None;
         self.ess = N as f32;
         self.recent = [TeammateUse::EMPTY; RECENT_TEAMMATES];
+        self.recent_at_ms = 0;
     }
 
     /// A recovery particle: from the last sighting if there is one since the robot last moved
@@ -898,34 +903,46 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// Counts a sighting of teammate `id` at `now` and returns the weighted count of its recent
     /// sightings, this one included (at least 1): see [`FilterConfig::teammate_error_time_s`].
+    /// Every count decays by `τ / (τ + Δt)` over the Δt since the last teammate sighting; a
+    /// teammate without an entry takes an empty one, else the one with the smallest count.
     fn count_teammate_use(&mut self, id: u8, now: Instant, tau: f32) -> f32 {
-        // This teammate's entry if there is one, else an empty one, else the stalest.
+        // Milliseconds, wrapping: the difference is right for sightings within 24 days.
+        let now_ms = (now.micros() / 1000) as u32;
+        let elapsed_ms = now_ms.wrapping_sub(self.recent_at_ms) as i32;
+        if elapsed_ms > 0 {
+            let decay = tau / (tau + elapsed_ms as f32 * 1e-3);
+            for u in self.recent.iter_mut() {
+                u.count = (f32::from(u.count) * decay + 0.5) as u16;
+            }
+        }
+        self.recent_at_ms = now_ms;
         let slot = self
             .recent
             .iter()
             .position(|u| u.id == id)
             .or_else(|| self.recent.iter().position(|u| u.id == u8::MAX))
             .unwrap_or_else(|| {
-                let mut stalest = 0;
+                let mut smallest = 0;
                 for (k, u) in self.recent.iter().enumerate() {
-                    if u.at < self.recent[stalest].at {
-                        stalest = k;
+                    if u.count < self.recent[smallest].count {
+                        smallest = k;
                     }
                 }
-                stalest
+                smallest
             });
         let Some(entry) = self.recent.get_mut(slot) else {
             return 1.0;
         };
-        let prior = if entry.id == id && now >= entry.at {
-            entry.count * tau / (tau + (now - entry.at).secs_f32())
-        } else if entry.id == id {
-            entry.count // a sighting "before" the last one: the caller's clock went back
+        let prior = if entry.id == id {
+            f32::from(entry.count) / TeammateUse::UNIT
         } else {
             0.0
         };
         let count = prior + 1.0;
-        *entry = TeammateUse { id, count, at: now };
+        *entry = TeammateUse {
+            id,
+            count: (count * TeammateUse::UNIT).min(f32::from(u16::MAX)) as u16,
+        };
         count
     }
 
@@ -1421,13 +1438,13 @@ mod tests {
         assert_eq!(f.count_teammate_use(3, at(0), tau), 2.0);
         // 10 s later the two count half: 1 + 1.
         assert!((f.count_teammate_use(3, at(10), tau) - 2.0).abs() < 1e-6);
-        // Another teammate starts from 1; so do more than RECENT_TEAMMATES of them, evicting
-        // the stalest entry (teammate 3's, the oldest).
+        // Another teammate starts from 1; so do more than RECENT_TEAMMATES of them, taking
+        // the entry with the smallest count (not teammate 3's, the largest).
         assert_eq!(f.count_teammate_use(4, at(10), tau), 1.0);
-        for id in 5..5 + RECENT_TEAMMATES as u8 - 1 {
-            assert_eq!(f.count_teammate_use(id, at(11), tau), 1.0);
+        for id in 5..5 + RECENT_TEAMMATES as u8 {
+            assert_eq!(f.count_teammate_use(id, at(10), tau), 1.0);
         }
-        assert_eq!(f.count_teammate_use(3, at(11), tau), 1.0);
+        assert!((f.count_teammate_use(3, at(10), tau) - 3.0).abs() < 0.05);
         // A new start forgets.
         f.init_uniform();
         assert_eq!(f.count_teammate_use(4, at(12), tau), 1.0);
