@@ -73,12 +73,12 @@ pub struct Args {
     #[arg(long)]
     pub learn_range_scale: bool,
     /// Apply each velocity record this many milliseconds after its timestamp (the robots'
-    /// actuation latency; 0 by default, see [`ReplayConfig::command_delay_us`]).
+    /// actuation latency; 0 by default, see `ReplayConfig::command_delay_us`).
     #[arg(long, default_value_t = 0)]
     pub command_delay_ms: u32,
     /// The correlation time of a teammate's belief error, seconds
     /// (`FilterConfig::teammate_error_time_s`; 0, off, by default: see
-    /// [`ReplayConfig::teammate_error_time_s`]).
+    /// `ReplayConfig::teammate_error_time_s`).
     #[arg(long, default_value_t = 0.0)]
     pub teammate_error_time_s: f32,
 }
