@@ -10,6 +10,9 @@
 //! - [`Mode::EveryTeammate`]: dependent robots use sightings of every teammate's broadcast,
 //!   dependent ones included.
 //!
+//! The cameras' range scale is learned online from the landmarks by default (see
+//! [`filter_config`]; `--range-scale fixed` reads ranges as they are).
+//!
 //! Everything runs in one global time order: odometry, camera sightings, broadcasts (a
 //! round-robin of 100 ms slots, so each robot broadcasts every 500 ms), and a 10 Hz control
 //! tick. The odometer integrates the recorded velocity commands exactly (constant v and ω
@@ -68,10 +71,10 @@ pub struct Args {
     /// camera axis and turned into ranges).
     #[arg(long)]
     pub raw_range: bool,
-    /// Let the filters learn their cameras' range scale from the landmarks
-    /// (`FilterConfig::range_scale_rate` = 0.01; off by default, see the replay's docs).
-    #[arg(long)]
-    pub learn_range_scale: bool,
+    /// The cameras' range scale: learned online from the landmarks (the default;
+    /// `FilterConfig::range_scale_rate` = 0.01), or fixed at 1, the ranges as read.
+    #[arg(long, value_enum, default_value_t = RangeScale::Learned)]
+    pub range_scale: RangeScale,
     /// Apply each velocity record this many milliseconds after its timestamp (the robots'
     /// actuation latency; 0 by default, see `ReplayConfig::command_delay_us`).
     #[arg(long, default_value_t = 0)]
@@ -81,6 +84,15 @@ pub struct Args {
     /// `ReplayConfig::teammate_error_time_s`).
     #[arg(long, default_value_t = 0.0)]
     pub teammate_error_time_s: f32,
+}
+
+/// How the filters treat their cameras' range scale.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum RangeScale {
+    /// Learned from the landmarks, online ([`ReplayConfig::learn_range_scale`]).
+    Learned,
+    /// 1: the ranges as read.
+    Fixed,
 }
 
 /// Which teammates a dependent robot uses.
@@ -116,8 +128,9 @@ pub struct ReplayConfig {
     /// camera's axis ([`depth_to_range`]).
     pub raw_range: bool,
     /// Let each filter learn its camera's range scale from the landmarks
-    /// ([`firmware_core::localization::ParticleFilter::range_scale`]); only the independent
-    /// robots see landmarks, so only they learn.
+    /// ([`firmware_core::localization::ParticleFilter::range_scale`]; `host-sim mrclam` does by
+    /// default, see [`filter_config`] for why); only the independent robots see landmarks, so
+    /// only they learn.
     pub learn_range_scale: bool,
     /// The odometer applies each velocity record this long after its timestamp, µs.
     ///
@@ -139,15 +152,16 @@ pub struct ReplayConfig {
     /// heading spread to 0.02 to 0.05 rad around a heading wrong by 0.15 to 0.25 rad, and a wrong
     /// heading at the start of a gap is what the gap turns into metres. In every-teammate mode,
     /// robots 4 and 5 sighting each other (seed 2, t = 584 to 600 s) talked each other into a
-    /// shared error: robot 5 broadcast σ 0.15 m (the floor) with an error of 0.8 m. With 10 s,
-    /// over seeds 1 to 12, the paper mode's dependent mean improves from 0.540 to 0.483 m (worst
-    /// seed 0.697 → 0.541 m, so the 0.6 m target holds at every seed; seeds 1 to 24: 0.529 →
-    /// 0.489 m, worst 0.725 → 0.587 m). The every-teammate mode does not improve (0.368 → 0.376
+    /// shared error: robot 5 broadcast σ 0.15 m (the floor) with an error of 0.8 m. With 10 s and
+    /// the range scale fixed, over seeds 1 to 12, the paper mode's dependent mean improves from
+    /// 0.540 to 0.483 m (worst seed 0.697 → 0.541 m, so the 0.6 m target holds at every seed;
+    /// seeds 1 to 24: 0.529 → 0.489 m, worst 0.725 → 0.587 m). The every-teammate mode does not improve (0.368 → 0.376
     /// m over seeds 1 to 12, 0.357 → 0.373 m over 1 to 24; 0.341 → 0.336 m at seed 1): most of
     /// robot 4's error is its odometry in the gaps (from the true pose at its start, the 156 s
     /// gap alone is 0.82 m RMS, a sixth of the run), which no sighting model changes, and its
-    /// figure moves by ±0.01 m with any change of the particles' random draws. Hence off by
-    /// default.
+    /// figure moves by ±0.01 m with any change of the particles' random draws. With the learned
+    /// range scale (the default) it is the same story, smaller: paper 0.480 → 0.471 m, every
+    /// teammate 0.355 → 0.360 m over seeds 1 to 12. Hence off by default.
     pub teammate_error_time_s: f32,
 }
 
@@ -461,13 +475,13 @@ impl ReplayResult {
 ///   0.005 rad). With [`ReplayConfig::learn_range_scale`] the filters learn that scale online
 ///   from the landmarks they see, not from the truth ([`RANGE_SCALE_RATE`]; they learn from
 ///   landmarks beyond 3 m only, since the broadcast's 0.15 m floor is also the error the
-///   learning assumes, see `ParticleFilter::range_scale`). It is off by default. At seed 1
-///   it makes robot 2 and the paper mode better (robot 2 0.200 → 0.157 m, dependent mean
-///   0.50 → 0.42 m) but the every-teammate mode worse (0.341 → 0.359 m, over the 0.35 m
-///   target): the dependent robots, which see no landmarks, keep their own cameras' bias
-///   against teammates that no longer share it. Over seeds 1 to 3 the every-teammate mean is
-///   0.378 m fixed and 0.351 m learned: that mode's figure moves by more from seed to seed
-///   than the learning moves it.
+///   learning assumes, see `ParticleFilter::range_scale`). `host-sim mrclam` learns it by
+///   default (`--range-scale fixed` turns it off): over seeds 1 to 12 it is as good or better
+///   in every column (robot 1 0.156 m either way, robot 2 0.204 → 0.175 m; dependent mean,
+///   paper mode 0.540 → 0.480 m, worst seed 0.697 → 0.519 m; every teammate 0.368 → 0.355 m),
+///   though not at every seed: at seed 1 the every-teammate mean goes 0.341 → 0.359 m. That
+///   mode moves by more from seed to seed (0.317 to 0.415 m learned) than the learning moves
+///   it: the dependent robots, which see no landmarks, keep their own cameras' bias.
 /// - Recovery injects only on a deep collapse (w_fast < 0.1 w_slow): on this data the milder
 ///   AMCL trigger replaced good particles of dependent robots after a few poor sightings.
 pub fn filter_config(bounds: Bounds) -> FilterConfig {
@@ -771,7 +785,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             seed: args.seed,
             range_only: args.range_only,
             raw_range: args.raw_range,
-            learn_range_scale: args.learn_range_scale,
+            learn_range_scale: args.range_scale == RangeScale::Learned,
             command_delay_us: i64::from(args.command_delay_ms) * 1000,
             teammate_error_time_s: args.teammate_error_time_s,
         };
@@ -791,7 +805,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "seed": args.seed,
         "teammate_markers": if args.range_only { "range_only" } else { "range_bearing" },
         "ranges": if args.raw_range { "as recorded" } else { "recorded depth / cos(bearing)" },
-        "range_scale": if args.learn_range_scale { "learned from landmarks" } else { "fixed at 1" },
+        "range_scale": match args.range_scale {
+            RangeScale::Learned => "learned from landmarks",
+            RangeScale::Fixed => "fixed at 1",
+        },
         "command_delay_ms": args.command_delay_ms,
         "teammate_error_time_s": args.teammate_error_time_s,
         "misreads_dropped": data.misreads,
