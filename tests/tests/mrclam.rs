@@ -68,6 +68,19 @@ fn print(r: &ReplayResult) {
     }
 }
 
+/// Each robot's RMSE, from robot `first` (0-based) on, is at most its measured figure times
+/// `slack`.
+fn assert_rmse_within(r: &ReplayResult, first: usize, measured: &[f64], slack: f64) {
+    for (x, m) in r.robots.iter().skip(first).zip(measured) {
+        assert!(
+            x.rmse_m <= m * slack,
+            "{:?} mode, robot {}: measured {m} m, now {x:?}",
+            r.mode,
+            x.robot
+        );
+    }
+}
+
 #[test]
 fn mrclam_dataset6_independent_and_dependent_robots_localize() {
     let Some(dir) = dataset_dir() else { return };
@@ -103,31 +116,13 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
     // commanded); dependent, paper mode 0.328, 0.586, 0.349 m, mean 0.421 m (target 0.6 m);
     // every-teammate mode 0.217, 0.562, 0.299 m, mean 0.359 m (target 0.35 m: missed at this
     // seed; over seeds 1 to 12 the mean is 0.355 m, from 0.317 to 0.415 m).
-    for (x, measured) in paper.robots.iter().take(2).zip([0.1477, 0.1574]) {
-        assert!(
-            x.rmse_m <= measured * 1.05,
-            "independent robot {}: {x:?}",
-            x.robot
-        );
-    }
+    assert_rmse_within(&paper, 0, &[0.1477, 0.1574], 1.05);
     assert!(paper.dependent_mean_rmse_m() <= 0.4208 * 1.12, "{paper:?}");
     assert!(every.dependent_mean_rmse_m() <= 0.3590 * 1.12, "{every:?}");
     // The target for the paper mode's dependent robots.
     assert!(paper.dependent_mean_rmse_m() <= 0.6, "{paper:?}");
-    for (x, measured) in paper.robots.iter().skip(2).zip([0.3276, 0.5857, 0.3490]) {
-        assert!(
-            x.rmse_m <= measured * 1.15,
-            "paper mode robot {}: {x:?}",
-            x.robot
-        );
-    }
-    for (x, measured) in every.robots.iter().skip(2).zip([0.2165, 0.5615, 0.2991]) {
-        assert!(
-            x.rmse_m <= measured * 1.15,
-            "every-teammate robot {}: {x:?}",
-            x.robot
-        );
-    }
+    assert_rmse_within(&paper, 2, &[0.3276, 0.5857, 0.3490], 1.15);
+    assert_rmse_within(&every, 2, &[0.2165, 0.5615, 0.2991], 1.15);
     // The learned scales find the bias Vicon shows (after the depth correction, measured range
     // over true range, mean of every landmark sighting: robot 1 1.029, robot 2 1.053); learned
     // 1.019 and 1.044. The dependent robots see no landmarks and keep 1.
@@ -165,22 +160,10 @@ fn mrclam_dataset6_fixed_range_scale() {
     }
     // Measured: independent 0.143 and 0.200 m; dependent, paper mode 0.404, 0.711, 0.383 m,
     // mean 0.499 m; every-teammate mode 0.216, 0.500, 0.305 m, mean 0.341 m.
-    for (x, measured) in paper.robots.iter().take(2).zip([0.1433, 0.2000]) {
-        assert!(
-            x.rmse_m <= measured * 1.05,
-            "independent robot {}: {x:?}",
-            x.robot
-        );
-    }
+    assert_rmse_within(&paper, 0, &[0.1433, 0.2000], 1.05);
     assert!(paper.dependent_mean_rmse_m() <= 0.4992 * 1.12, "{paper:?}");
     assert!(every.dependent_mean_rmse_m() <= 0.3405 * 1.12, "{every:?}");
-    for (x, measured) in every.robots.iter().skip(2).zip([0.2159, 0.5004, 0.3051]) {
-        assert!(
-            x.rmse_m <= measured * 1.15,
-            "every-teammate robot {}: {x:?}",
-            x.robot
-        );
-    }
+    assert_rmse_within(&every, 2, &[0.2159, 0.5004, 0.3051], 1.15);
     // The learned scale is the better for robot 2 and the paper mode.
     let learned = replay(&data, Mode::Paper);
     assert!(learned.robots[1].rmse_m < paper.robots[1].rmse_m * 0.85);
@@ -210,13 +193,7 @@ fn mrclam_dataset6_teammate_error_time() {
     // Measured at seed 1: independent robots unchanged (they see no teammates' markers in this
     // replay's roles); dependent 0.498, 0.653, 0.385 m, mean 0.5119 m in paper mode; 0.218,
     // 0.446, 0.345 m, mean 0.3363 m with every teammate.
-    for (x, measured) in paper.robots.iter().take(2).zip([0.1433, 0.2000]) {
-        assert!(
-            x.rmse_m <= measured * 1.01,
-            "independent robot {}: {x:?}",
-            x.robot
-        );
-    }
+    assert_rmse_within(&paper, 0, &[0.1433, 0.2000], 1.01);
     assert!(paper.dependent_mean_rmse_m() <= 0.5119 * 1.12, "{paper:?}");
     assert!(every.dependent_mean_rmse_m() <= 0.3363 * 1.12, "{every:?}");
     // Seed 7: the default misses the paper target (0.697 m); with the correction, 0.470 m.
