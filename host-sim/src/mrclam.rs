@@ -155,9 +155,9 @@ pub struct ReplayConfig {
     /// shared error: robot 5 broadcast σ 0.15 m (the floor) with an error of 0.8 m. With 10 s and
     /// the range scale fixed, over seeds 1 to 12, the paper mode's dependent mean improves from
     /// 0.540 to 0.483 m (worst seed 0.697 → 0.541 m, so the 0.6 m target holds at every seed;
-    /// seeds 1 to 24: 0.529 → 0.489 m, worst 0.725 → 0.587 m). The every-teammate mode does not improve (0.368 → 0.376
-    /// m over seeds 1 to 12, 0.357 → 0.373 m over 1 to 24; 0.341 → 0.336 m at seed 1): most of
-    /// robot 4's error is its odometry in the gaps (from the true pose at its start, the 156 s
+    /// seeds 1 to 24: 0.529 → 0.489 m, worst 0.725 → 0.587 m). The every-teammate mode does
+    /// not improve (0.368 → 0.376 m over seeds 1 to 12, 0.357 → 0.373 m over 1 to 24;
+    /// 0.341 → 0.336 m at seed 1): most of robot 4's error is its odometry in the gaps (from the true pose at its start, the 156 s
     /// gap alone is 0.82 m RMS, a sixth of the run), which no sighting model changes, and its
     /// figure moves by ±0.01 m with any change of the particles' random draws. With the learned
     /// range scale (the default) it is the same story, smaller: paper 0.480 → 0.471 m, every

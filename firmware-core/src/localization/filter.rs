@@ -522,7 +522,10 @@ pub struct ParticleFilter<const N: usize> {
 pub const RECENT_TEAMMATES: usize = 3;
 
 /// A teammate's recent sightings: their weighted count, in 1/64ths (up to 1024: a teammate
-/// sighted 10 times a second with τ = 100 s).
+/// sighted 10 times a second with τ = 100 s). The decay rounds to the nearest 1/64th, so while
+/// other teammates are sighted every δ seconds, a count stops decaying once it is below about
+/// τ / (128 δ): a teammate seen again after a long absence counts 1.3 rather than 1 at 4
+/// sightings a second with τ = 10 s, widening its first sighting by that much.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct TeammateUse {
     /// The teammate's id; `u8::MAX` for an empty entry.
