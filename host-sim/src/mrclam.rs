@@ -58,8 +58,9 @@ pub const INDEPENDENT: [bool; ROBOTS] = [true, true, false, false, false];
 pub struct Args {
     /// The dataset directory (e.g. ../shared/data/mrclam/dataset6).
     pub dir: std::path::PathBuf,
-    /// Particles per robot: 64, 128, 256 or 512.
-    #[arg(long, default_value_t = 128)]
+    /// Particles per robot: 64, 128, 256 or 512 (the more, the better on this data: see
+    /// `filter_config`).
+    #[arg(long, default_value_t = 512)]
     pub particles: usize,
     /// Seed of the filters' PRNGs (robot i gets seed + i).
     #[arg(long, default_value_t = 1)]
@@ -89,7 +90,7 @@ pub struct Args {
 /// How the filters treat their cameras' range scale.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum RangeScale {
-    /// Learned from the landmarks, online ([`ReplayConfig::learn_range_scale`]).
+    /// Learned from the landmarks, online (`ReplayConfig::learn_range_scale`).
     Learned,
     /// 1: the ranges as read.
     Fixed,
@@ -138,10 +139,12 @@ pub struct ReplayConfig {
     /// about 0.2 s later. Against Vicon, the commanded turn rate matches the measured one best
     /// 0.2 to 0.25 s later on all five robots (the forward speed 0.25 to 0.3 s later), and over
     /// 1 s windows the heading-change error is 2.5 times smaller at 0.225 s than at 0, while
-    /// camera timestamps match Vicon to 0.05 s. Over seeds 1 to 12, with 225 ms and the learned
-    /// range scale, robot 1 improves (0.156 → 0.143 m mean), robot 2 a little (0.175 →
-    /// 0.167 m), the dependent robots not beyond the seed-to-seed spread (paper 0.480 → 0.467,
-    /// every teammate 0.355 → 0.364 m). 0, the records as logged, by default.
+    /// camera timestamps match Vicon to 0.05 s. Over seeds 1 to 12, 512 particles, with 225 ms
+    /// the independent robots improve (robot 1 0.133 → 0.121 m, robot 2 0.151 → 0.149 m,
+    /// under 0.15 m at 7 of 12 seeds against 5), and so does the paper mode (0.456 → 0.435 m),
+    /// but the every-teammate mode does not (0.328 → 0.350 m; dead reckoning is the same to the
+    /// millimetre either way; the difference is robot 4, whose figure moves with the particles'
+    /// random draws in its gaps). 0, the records as logged, by default.
     pub command_delay_us: i64,
     /// `FilterConfig::teammate_error_time_s` of every filter: a teammate's repeated sightings
     /// within about this many seconds are together trusted as one of its beliefs, not as
@@ -152,16 +155,15 @@ pub struct ReplayConfig {
     /// heading spread to 0.02 to 0.05 rad around a heading wrong by 0.15 to 0.25 rad, and a wrong
     /// heading at the start of a gap is what the gap turns into metres. In every-teammate mode,
     /// robots 4 and 5 sighting each other (seed 2, t = 584 to 600 s) talked each other into a
-    /// shared error: robot 5 broadcast σ 0.15 m (the floor) with an error of 0.8 m. With 10 s and
-    /// the range scale fixed, over seeds 1 to 12, the paper mode's dependent mean improves from
-    /// 0.540 to 0.483 m (worst seed 0.697 → 0.541 m, so the 0.6 m target holds at every seed;
-    /// seeds 1 to 24: 0.529 → 0.489 m, worst 0.725 → 0.587 m). The every-teammate mode does
-    /// not improve (0.368 → 0.376 m over seeds 1 to 12, 0.357 → 0.373 m over 1 to 24;
-    /// 0.341 → 0.336 m at seed 1): most of robot 4's error is its odometry in the gaps (from the true pose at its start, the 156 s
-    /// gap alone is 0.82 m RMS, a sixth of the run), which no sighting model changes, and its
-    /// figure moves by ±0.01 m with any change of the particles' random draws. With the learned
-    /// range scale (the default) it is the same story, smaller: paper 0.480 → 0.471 m, every
-    /// teammate 0.355 → 0.360 m over seeds 1 to 12. Hence off by default.
+    /// shared error: robot 5 broadcast σ 0.15 m (the floor) with an error of 0.8 m. Over seeds
+    /// 1 to 24, 512 particles, 10 s makes the paper mode better and steadier (dependent mean
+    /// 0.454 → 0.439 m, worst seed 0.492 → 0.457 m) but not the every-teammate mode (0.330 →
+    /// 0.334 m): most of robot 4's error is its odometry in the gaps (from the true pose at its
+    /// start, the 156 s gap alone is 0.82 m RMS, a sixth of the run), which no sighting model
+    /// changes. With this replay's earlier noise model (128 particles, range scale fixed) the
+    /// paper-mode gain was larger, 0.540 → 0.483 m over seeds 1 to 12, with the worst seed
+    /// 0.697 → 0.541 m, under the 0.6 m target. Off by default, since the every-teammate mode
+    /// loses.
     pub teammate_error_time_s: f32,
 }
 
@@ -451,19 +453,25 @@ impl ReplayResult {
     }
 }
 
-/// The filter configuration used on MRCLAM, for both roles.
+/// The filter configuration used on MRCLAM, for both roles and every particle count.
 ///
-/// Where the numbers come from (residuals of this dataset against its ground truth, so they
-/// are fitted to it; no per-robot value, and no bias is corrected from the truth):
+/// Where the numbers come from (residuals of this dataset against its ground truth, then a
+/// few factors chosen on the replay's own figures, seeds 1 to 12, each measured alone against
+/// the previous configuration; so they are fitted to it.
+/// No per-robot value, and no bias is corrected from the truth):
 /// - Odometry is the *commanded* velocity. Over 1 s windows its heading error grows about
 ///   linearly with the angle turned (≈ 0.016 rad²/rad) plus ≈ 0.003 rad²/m travelled, and its
-///   along-track error is ≈ 7·10⁻⁴ m²/m: the random-walk terms here are those, inflated about
-///   1.5×, with no squared (Thrun) terms, so the noise does not depend on the predict rate.
+///   along-track error is ≈ 7·10⁻⁴ m²/m. The heading terms here are those inflated about 1.5×,
+///   the along-track term about 3× (0.002 m²/m: with 512 particles, 0.001 left robot 2 at
+///   0.159 m over seeds 1 to 12, 0.002 at 0.156 m); no squared (Thrun) terms, so the noise does
+///   not depend on the predict rate.
 /// - Recorded range error grows with range (robust σ ≈ 0.07 m at 1-2 m, ≈ 0.2 m at 4-6 m),
-///   mostly because it is a depth ([`depth_to_range`]); bearing error is ≈ 0.01 rad.
-///   σ_range = 0.05 + 0.05 r (kept from before the depth correction: tighter did not help,
-///   the on-axis scale offset remains) and σ_bearing = 0.02 rad; the heavy tails are left to
-///   the robust likelihood.
+///   mostly because it is a depth ([`depth_to_range`]): σ_range = 0.05 + 0.03 r follows that
+///   (0.08 to 0.23 m over 1 to 6 m). Bearing error is ≈ 0.01 rad against Vicon, but
+///   σ_bearing = 0.04 rad: a bearing's error is mostly the robot's own heading error, which
+///   every sighting of one moment shares, and 0.02 rad made the filter over-trust bursts of
+///   sightings (robot 1, seeds 1 to 12, 512 particles: 0.150 m at 0.02 rad, 0.143 m at 0.04).
+///   The heavy tails are left to the robust likelihood, with an outlier floor of 0.005.
 /// - Teammates move at up to 0.1 m/s between their broadcasts (the fastest command in the
 ///   dataset is 0.086 m/s).
 /// - A broadcast adds 0.15 m in quadrature to the particles' spread: the independent robots'
@@ -476,19 +484,23 @@ impl ReplayResult {
 ///   from the landmarks they see, not from the truth ([`RANGE_SCALE_RATE`]; they learn from
 ///   landmarks beyond 3 m only, since the broadcast's 0.15 m floor is also the error the
 ///   learning assumes, see `ParticleFilter::range_scale`). `host-sim mrclam` learns it by
-///   default (`--range-scale fixed` turns it off): over seeds 1 to 12 it is as good or better
-///   in every column (robot 1 0.156 m either way, robot 2 0.204 → 0.175 m; dependent mean,
-///   paper mode 0.540 → 0.480 m, worst seed 0.697 → 0.519 m; every teammate 0.368 → 0.355 m),
-///   though not at every seed: at seed 1 the every-teammate mean goes 0.341 → 0.359 m. That
-///   mode moves by more from seed to seed (0.317 to 0.415 m learned) than the learning moves
-///   it: the dependent robots, which see no landmarks, keep their own cameras' bias.
+///   default (`--range-scale fixed` turns it off): over seeds 1 to 12, with 512 particles, it
+///   is better in every column (robot 1 0.145 → 0.133 m, robot 2 0.213 → 0.151 m; dependent
+///   mean, paper mode 0.478 → 0.456 m, every teammate 0.356 → 0.328 m). The dependent robots,
+///   which see no landmarks, keep their own cameras' bias.
 /// - Recovery injects only on a deep collapse (w_fast < 0.1 w_slow): on this data the milder
 ///   AMCL trigger replaced good particles of dependent robots after a few poor sightings.
+///
+/// The same configuration serves every particle count, and more particles are better on this
+/// data (seeds 1 to 12, robots 1 and 2, dependent mean paper and every-teammate mode): 64
+/// particles 0.147, 0.177, 0.516, 0.358 m; 128: 0.141, 0.165, 0.462, 0.363 m; 256: 0.140,
+/// 0.156, 0.464, 0.345 m; 512: 0.133, 0.151, 0.456, 0.328 m. Hence `host-sim mrclam` runs 512
+/// by default; the firmware-mcu budgets use 128.
 pub fn filter_config(bounds: Bounds) -> FilterConfig {
     let camera = SensorNoise {
         range_sigma_m: 0.05,
-        range_sigma_rel: 0.05,
-        bearing_sigma_rad: 0.02,
+        range_sigma_rel: 0.03,
+        bearing_sigma_rad: 0.04,
         max_range_m: 10.0,
     };
     FilterConfig {
@@ -498,14 +510,14 @@ pub fn filter_config(bounds: Bounds) -> FilterConfig {
             trans_trans: 0.0,
             trans_rot: 0.0,
             strafe_trans: 0.0,
-            trans_walk: 0.001,
+            trans_walk: 0.002,
             rot_walk: 0.004,
             turn_walk: 0.025,
         },
         landmark: camera,
         single_colour: camera,
         sequenced_colour: camera,
-        likelihood_floor: 0.02,
+        likelihood_floor: 0.005,
         teammate_speed_m_s: 0.1,
         summary_sigma_floor_m: 0.15,
         recovery_alpha_slow: 0.001,
