@@ -36,11 +36,7 @@ fn dataset_dir() -> Option<PathBuf> {
 
 /// The replay as `host-sim mrclam` runs it: 512 particles, the cameras' range scale learned.
 fn replay(data: &mrclam::Dataset, mode: Mode) -> ReplayResult {
-    replay_with(data, mode, true)
-}
-
-fn replay_with(data: &mrclam::Dataset, mode: Mode, learn_range_scale: bool) -> ReplayResult {
-    replay_config(data, &config(mode, learn_range_scale))
+    replay_config(data, &config(mode, true))
 }
 
 fn config(mode: Mode, learn_range_scale: bool) -> ReplayConfig {
@@ -58,6 +54,18 @@ fn config(mode: Mode, learn_range_scale: bool) -> ReplayConfig {
 
 fn replay_config(data: &mrclam::Dataset, config: &ReplayConfig) -> ReplayResult {
     mrclam::replay(data, config).expect("replay")
+}
+
+/// Both modes, each with the configuration `config` gives it, printed: (paper, every teammate).
+fn both_modes(
+    data: &mrclam::Dataset,
+    config: impl Fn(Mode) -> ReplayConfig,
+) -> (ReplayResult, ReplayResult) {
+    let paper = replay_config(data, &config(Mode::Paper));
+    let every = replay_config(data, &config(Mode::EveryTeammate));
+    print(&paper);
+    print(&every);
+    (paper, every)
 }
 
 fn print(r: &ReplayResult) {
@@ -86,10 +94,7 @@ fn assert_rmse_within(r: &ReplayResult, first: usize, measured: &[f64], slack: f
 fn mrclam_dataset6_independent_and_dependent_robots_localize() {
     let Some(dir) = dataset_dir() else { return };
     let data = mrclam::load(&dir).expect("dataset loads");
-    let paper = replay(&data, Mode::Paper);
-    let every = replay(&data, Mode::EveryTeammate);
-    print(&paper);
-    print(&every);
+    let (paper, every) = both_modes(&data, |mode| config(mode, true));
 
     for r in [&paper, &every] {
         // Dead reckoning drifts by metres; evaluation covers the whole run.
@@ -155,14 +160,10 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
 fn mrclam_dataset6_128_particles() {
     let Some(dir) = dataset_dir() else { return };
     let data = mrclam::load(&dir).expect("dataset loads");
-    let with_128 = |mode| ReplayConfig {
+    let (paper, every) = both_modes(&data, |mode| ReplayConfig {
         particles: 128,
         ..config(mode, true)
-    };
-    let paper = replay_config(&data, &with_128(Mode::Paper));
-    let every = replay_config(&data, &with_128(Mode::EveryTeammate));
-    print(&paper);
-    print(&every);
+    });
     // Measured at seed 1: independent 0.146 and 0.162 m; dependent, paper mode 0.286, 0.702,
     // 0.349 m, mean 0.446 m (target 0.6 m); every-teammate mode 0.271, 0.618, 0.301 m, mean
     // 0.396 m (target 0.35 m: missed with 128 particles).
@@ -182,10 +183,7 @@ fn mrclam_dataset6_128_particles() {
 fn mrclam_dataset6_fixed_range_scale() {
     let Some(dir) = dataset_dir() else { return };
     let data = mrclam::load(&dir).expect("dataset loads");
-    let paper = replay_with(&data, Mode::Paper, false);
-    let every = replay_with(&data, Mode::EveryTeammate, false);
-    print(&paper);
-    print(&every);
+    let (paper, every) = both_modes(&data, |mode| config(mode, false));
     for x in &paper.robots {
         assert_eq!(x.range_scale, 1.0, "{x:?}");
     }
@@ -212,14 +210,10 @@ fn mrclam_dataset6_fixed_range_scale() {
 fn mrclam_dataset6_teammate_error_time() {
     let Some(dir) = dataset_dir() else { return };
     let data = mrclam::load(&dir).expect("dataset loads");
-    let with = |mode| ReplayConfig {
+    let (paper, every) = both_modes(&data, |mode| ReplayConfig {
         teammate_error_time_s: 10.0,
         ..config(mode, true)
-    };
-    let paper = replay_config(&data, &with(Mode::Paper));
-    let every = replay_config(&data, &with(Mode::EveryTeammate));
-    print(&paper);
-    print(&every);
+    });
     // The independent robots see no teammates' markers in this replay's roles, so the
     // correction cannot touch them: the same figures as without it, to the bit.
     let default = replay(&data, Mode::Paper);
