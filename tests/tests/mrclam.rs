@@ -34,6 +34,11 @@ fn dataset_dir() -> Option<PathBuf> {
     }
 }
 
+/// The dataset, or None (the test skips, saying so) when it is absent.
+fn dataset() -> Option<mrclam::Dataset> {
+    dataset_dir().map(|dir| mrclam::load(&dir).expect("dataset loads"))
+}
+
 /// The replay as `host-sim mrclam` runs it: 512 particles, the cameras' range scale learned.
 fn replay(data: &mrclam::Dataset, mode: Mode) -> ReplayResult {
     replay_config(data, &config(mode, true))
@@ -92,8 +97,7 @@ fn assert_rmse_within(r: &ReplayResult, first: usize, measured: &[f64], slack: f
 
 #[test]
 fn mrclam_dataset6_independent_and_dependent_robots_localize() {
-    let Some(dir) = dataset_dir() else { return };
-    let data = mrclam::load(&dir).expect("dataset loads");
+    let Some(data) = dataset() else { return };
     let (paper, every) = both_modes(&data, |mode| config(mode, true));
 
     for r in [&paper, &every] {
@@ -158,8 +162,7 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
 /// 512).
 #[test]
 fn mrclam_dataset6_128_particles() {
-    let Some(dir) = dataset_dir() else { return };
-    let data = mrclam::load(&dir).expect("dataset loads");
+    let Some(data) = dataset() else { return };
     let (paper, every) = both_modes(&data, |mode| ReplayConfig {
         particles: 128,
         ..config(mode, true)
@@ -181,8 +184,7 @@ fn mrclam_dataset6_128_particles() {
 /// against 0.328 m).
 #[test]
 fn mrclam_dataset6_fixed_range_scale() {
-    let Some(dir) = dataset_dir() else { return };
-    let data = mrclam::load(&dir).expect("dataset loads");
+    let Some(data) = dataset() else { return };
     let (paper, every) = both_modes(&data, |mode| config(mode, false));
     for x in &paper.robots {
         assert_eq!(x.range_scale, 1.0, "{x:?}");
@@ -208,8 +210,7 @@ fn mrclam_dataset6_fixed_range_scale() {
 /// default.
 #[test]
 fn mrclam_dataset6_teammate_error_time() {
-    let Some(dir) = dataset_dir() else { return };
-    let data = mrclam::load(&dir).expect("dataset loads");
+    let Some(data) = dataset() else { return };
     let (paper, every) = both_modes(&data, |mode| ReplayConfig {
         teammate_error_time_s: 10.0,
         ..config(mode, true)
