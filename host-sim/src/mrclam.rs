@@ -466,12 +466,16 @@ impl ReplayResult {
 ///   0.159 m over seeds 1 to 12, 0.002 at 0.156 m); no squared (Thrun) terms, so the noise does
 ///   not depend on the predict rate.
 /// - Recorded range error grows with range (robust σ ≈ 0.07 m at 1-2 m, ≈ 0.2 m at 4-6 m),
-///   mostly because it is a depth ([`depth_to_range`]): σ_range = 0.05 + 0.03 r follows that
-///   (0.08 to 0.23 m over 1 to 6 m). Bearing error is ≈ 0.01 rad against Vicon, but
-///   σ_bearing = 0.04 rad: a bearing's error is mostly the robot's own heading error, which
-///   every sighting of one moment shares, and 0.02 rad made the filter over-trust bursts of
-///   sightings (robot 1, seeds 1 to 12, 512 particles: 0.150 m at 0.02 rad, 0.143 m at 0.04).
-///   The heavy tails are left to the robust likelihood, with an outlier floor of 0.005.
+///   mostly because it is a depth ([`depth_to_range`]). After that correction, what is left
+///   is each camera's scale (below) and about 1 % of the range (standard deviation of measured
+///   over true range, robots 1 and 2: 1.1 % and 0.8 %). σ_range = 0.05 + 0.03 r (0.08 to
+///   0.23 m over 1 to 6 m) is looser than that, a choice on the figures: a model near the
+///   residuals (0.03 + 0.015 r, with 0.02 rad of bearing) moves every column by less than the
+///   seed-to-seed spread (seeds 1 to 12, 512 particles: robots 1 and 2 0.136 and 0.152 m,
+///   dependent means 0.447 and 0.334 m). Bearing error is 0.012 to 0.019 rad against Vicon;
+///   σ_bearing = 0.04 rad is again a choice on the figures (robot 1, seeds 1 to 12, 512
+///   particles, only this changed: 0.150 m at 0.02 rad, 0.143 m at 0.04). The heavy tails are
+///   left to the robust likelihood, with an outlier floor of 0.005.
 /// - Teammates move at up to 0.1 m/s between their broadcasts (the fastest command in the
 ///   dataset is 0.086 m/s).
 /// - A broadcast adds 0.15 m in quadrature to the particles' spread: the independent robots'
