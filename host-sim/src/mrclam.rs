@@ -41,7 +41,6 @@ use firmware_core::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget
 use firmware_core::time::Instant;
 use protocol::{Alpha, Link, Message, RobotId, Slot, TeamKey};
 use std::collections::HashMap;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// The rate of the range-scale learning with [`ReplayConfig::learn_range_scale`]: a time
@@ -807,14 +806,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         };
         modes.insert(mode.name().into(), json_result(&replay(&data, &config)?));
     }
-    let mut evaluation = String::new();
-    let _ = write!(
-        evaluation,
-        "10 Hz ticks from the first odometry record to the last, position error against \
+    let evaluation = "10 Hz ticks from the first odometry record to the last, position error against \
          linearly interpolated Vicon truth, ticks in ground-truth gaps over 0.5 s skipped, no \
          warm-up excluded; every filter starts from the ground-truth pose with 0.1 m / 0.1 rad \
-         spread, dead reckoning from the same pose"
-    );
+         spread, dead reckoning from the same pose";
     let line = serde_json::json!({
         "dataset": args.dir.display().to_string(),
         "particles": args.particles,

@@ -82,6 +82,12 @@ impl World {
     /// once when it starts). Returns each body's true increment (zero when blocked or dead).
     pub fn step(&mut self, actuations: &[Actuation], dt: f64) -> Vec<Increment> {
         let mut increments = vec![Increment::default(); self.bodies.len()];
+        debug_assert!(
+            self.bodies
+                .iter()
+                .all(|b| b.spec.radius <= self.max_body_radius),
+            "a body grew after World::new: max_body_radius is stale"
+        );
         let reach = 2.0 * self.max_body_radius
             + 2.0
                 * dt
