@@ -23,27 +23,31 @@
 //! in, and the core's PRNG is seeded from the configuration.
 
 pub mod config;
+mod drive;
+mod io;
+mod lost;
 pub mod mission;
+mod obstacles;
 
 use crate::avoidance::perception::{BeamMask, extract_obstacles_masked};
-use crate::avoidance::{Avoider, Obstacle, Obstacles, Steer};
+use crate::avoidance::{Avoider, Obstacles};
 use crate::config::{MAX_FRAMES_PER_STEP, MAX_ROBOTS};
-use crate::fastmath;
 use crate::formation::{Formation, Observation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
 use crate::inplace::init_fields;
 use crate::localization::{ParticleFilter, TeammateBelief, quantize_covariance};
-use crate::motion::{BodyCommand, BodyController, Demand};
+use crate::motion::BodyController;
 use crate::rng::Rng;
-use crate::sensors::{MarkerKind, OdometryDelta, RangeScan, Sighting};
+use crate::sensors::MarkerKind;
 use crate::time::{Duration, Instant};
 use core::mem::MaybeUninit;
 use protocol::{
-    FrameAccumulator, Heartbeat, Link, MAX_FRAME_LEN, Message, PoseUncertainty, RADIO_PAYLOAD_LEN,
-    RobotId, Role, RxStats, Shape,
+    FrameAccumulator, Heartbeat, Link, MAX_FRAME_LEN, Message, PoseUncertainty, RobotId, Role,
+    RxStats, Shape,
 };
 
 pub use config::{BodySpec, ConfigError, ControllerConfig, Localization, PassagePolicy, Sees};
+pub use io::{ControllerStats, Inputs, Outputs, RadioPayload, StepEvents};
 use mission::Mission;
 
 /// Frames one step may send: the protocol's and the mission's.
@@ -52,124 +56,6 @@ pub const MAX_TX_PER_STEP: usize = crate::formation::MAX_SEND + 2;
 /// At most this many frames per slot: a robot that reboots starts its sequence numbers at
 /// `slot × SEQ_PER_SLOT` of the slot it first sends in, above any it used before.
 pub const SEQ_PER_SLOT: u32 = 32;
-
-/// How far beyond its safety circle a formation target is kept from a static obstacle, metres.
-const STATIC_COMFORT_M: f32 = 0.2;
-
-/// How fast a teammate may stray from its last heartbeat's velocity, m/s, and how much its disc
-/// may grow from that, metres (see `build_obstacles`).
-const TEAMMATE_STRAY_M_S: f32 = 0.2;
-const TEAMMATE_STRAY_MAX_M: f32 = 0.3;
-
-/// How far ahead of its heading a lost robot aims its turn, radians (it turns at its limit).
-const LOOK_ROUND_RAD: f32 = 1.0;
-
-/// One radio payload: up to 32 bytes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct RadioPayload {
-    len: u8,
-    bytes: [u8; RADIO_PAYLOAD_LEN],
-}
-
-impl RadioPayload {
-    /// An empty payload.
-    pub const EMPTY: Self = Self {
-        len: 0,
-        bytes: [0; RADIO_PAYLOAD_LEN],
-    };
-
-    /// A payload holding `bytes`, or `None` if they do not fit 32 bytes.
-    pub fn new(bytes: &[u8]) -> Option<Self> {
-        let mut p = Self::EMPTY;
-        p.bytes.get_mut(..bytes.len())?.copy_from_slice(bytes);
-        p.len = bytes.len() as u8;
-        Some(p)
-    }
-
-    /// The bytes.
-    pub fn as_bytes(&self) -> &[u8] {
-        self.bytes.get(..self.len as usize).unwrap_or(&[])
-    }
-}
-
-/// What the devices delivered since the previous step. `None` means "no reading": the device
-/// failed or had nothing new; the Controller carries on without it.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Inputs<'a> {
-    /// Motion since the previous step.
-    pub odometry: Option<OdometryDelta>,
-    /// A new camera frame's sightings (possibly none seen).
-    pub sightings: Option<&'a [Sighting]>,
-    /// A new range scan.
-    pub scan: Option<&'a RangeScan>,
-    /// Radio payloads received.
-    pub frames: &'a [RadioPayload],
-    /// With [`Localization::External`]: the tracker's pose.
-    pub external_pose: Option<Pose>,
-}
-
-/// What happened in a step that the application may want to know.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct StepEvents {
-    /// A formation switch took effect.
-    pub switched: bool,
-    /// This robot saw a narrow passage ahead and told the team.
-    pub passage_ahead: bool,
-    /// This robot was the last through the passage and told the team.
-    pub passage_cleared: bool,
-    /// The avoider cannot make progress toward the target.
-    pub stuck: bool,
-    /// An obstacle's limit cycle governs the motion (Section 2.3).
-    pub avoiding: bool,
-    /// The filter's validity q has fallen below [`ControllerConfig::lost_validity`]: the robot
-    /// stops, turns in place to look for landmarks and teammates, and broadcasts no pose, until
-    /// q is back above [`ControllerConfig::found_validity`].
-    pub lost: bool,
-}
-
-/// What the step asks of the devices.
-#[derive(Debug, Clone)]
-pub struct Outputs {
-    /// The body command, within the body's limits.
-    pub command: BodyCommand,
-    /// Frames to transmit, in order.
-    pub transmit: heapless::Vec<RadioPayload, MAX_TX_PER_STEP>,
-    /// This robot's own slot: it holds still.
-    pub hold_still: bool,
-    /// The physical target it drives to, if it has one.
-    pub target: Option<Pose>,
-    /// Its pose estimate.
-    pub estimate: Pose,
-    /// Its landmark-recognition validity q.
-    pub validity: f32,
-    /// Its id on the radio (changes once a dependent robot's claim succeeds).
-    pub id: RobotId,
-    /// Events of this step.
-    pub events: StepEvents,
-    /// Call `step` again at the latest at this time.
-    pub next_step_at: Instant,
-}
-
-/// The Controller's own counters; the link's receive counters are in [`Controller::rx_stats`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct ControllerStats {
-    /// Steps taken.
-    pub steps: u32,
-    /// Steps without odometry.
-    pub odometry_missing: u32,
-    /// Odometry readings the filter refused (non-finite or implausible).
-    pub odometry_refused: u32,
-    /// Sightings used by the filter.
-    pub sightings_used: u32,
-    /// Sightings refused (unknown teammate, out of range, misread).
-    pub sightings_refused: u32,
-    /// Frames sent.
-    pub frames_sent: u32,
-    /// Messages that could not be encoded (a value out of the wire's range).
-    pub encode_errors: u32,
-    /// Steps in which the avoider reported stuck.
-    pub stuck_steps: u32,
-}
 
 #[derive(Debug, Clone, Copy)]
 struct Teammate {
@@ -474,15 +360,7 @@ impl<const N: usize> Controller<N> {
         };
         events.lost = self.update_lost(validity);
         let demand = if events.lost {
-            // Lost: stop and look round (turning in place brings landmarks and teammates into
-            // the camera's view, so the filter can find itself again), and say nothing of where
-            // it is: a wrong pose broadcast would pull the whole team after it.
-            self.holding = true;
-            Demand::Pose(Pose::new(
-                estimate.x,
-                estimate.y,
-                estimate.theta + LOOK_ROUND_RAD,
-            ))
+            self.lost_demand(estimate)
         } else {
             let look = self.look_heading(estimate, &live);
             self.demand(
@@ -666,31 +544,6 @@ impl<const N: usize> Controller<N> {
         (summary.pose, q, quantize_covariance(&summary.covariance))
     }
 
-    /// Whether the robot is lost, with hysteresis: below `lost_validity` it is, above
-    /// `found_validity` it is not. Only an independent robot whose q comes from its own filter
-    /// can be lost: it has landmarks to find itself on. A dependent robot's q is low whenever no
-    /// teammate is in view, which is often in formation, and stopping it would stall the team;
-    /// it keeps following the formation on odometry.
-    fn update_lost(&mut self, q: f32) -> bool {
-        // A robot started at a known pose is not lost before its first sighting (q is at its
-        // floor then by definition); one started anywhere is, until it has found itself.
-        let known_start = matches!(
-            self.config.localization,
-            Localization::Filter { start: Some(_) }
-        );
-        let own_q = self.config.fixed_validity.is_none()
-            && self.config.protocol.role == Role::Independent
-            && matches!(self.config.localization, Localization::Filter { .. })
-            && (self.filter.last_sighting().is_some() || !known_start);
-        self.lost = own_q
-            && if self.lost {
-                q < self.config.found_validity
-            } else {
-                q < self.config.lost_validity
-            };
-        self.lost
-    }
-
     /// The live teammates: id, role, and position from heartbeats not older than the limit,
     /// moved on by the heartbeat's velocity for its age.
     pub fn live_teammates(&self) -> heapless::Vec<mission::LiveTeammate, MAX_ROBOTS> {
@@ -707,186 +560,5 @@ impl<const N: usize> Controller<N> {
             }
         }
         out
-    }
-
-    /// Where a dependent legged robot faces: toward its nearest independent teammate, whose
-    /// markers are what it localizes on (eq. 4). A legged body steps along its velocity
-    /// whichever way it faces, so it keeps that teammate in its camera's view instead of
-    /// facing the way it walks, as the robots beside or ahead of the independent ones in a
-    /// formation would, and losing sight of the team: it has nothing else to localize on (in
-    /// the corridor run that loss drove dependent robots into the walls). The price is speed,
-    /// since a legged body walks sideways slower than forward. `None` (face the way of travel)
-    /// for every other robot, and when no independent teammate is live.
-    fn look_heading(&self, estimate: Pose, live: &[mission::LiveTeammate]) -> Option<f32> {
-        let sees = self.config.sees;
-        let looks = self.config.protocol.role == Role::Dependent
-            && matches!(self.config.body, BodySpec::Legged(_))
-            && matches!(self.config.localization, Localization::Filter { .. })
-            && (sees.single_colour || sees.sequenced_colour);
-        if !looks {
-            return None;
-        }
-        let me = estimate.position();
-        live.iter()
-            .filter(|t| t.2 == Role::Independent)
-            .map(|t| t.1 - me)
-            .filter(|d| d.norm_squared() > 1e-6)
-            .min_by(|a, b| a.norm_squared().total_cmp(&b.norm_squared()))
-            .map(|d| fastmath::atan2(d.y, d.x))
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn demand(
-        &mut self,
-        now: Instant,
-        estimate: Pose,
-        target: Option<Pose>,
-        hold_still: bool,
-        owner: Option<RobotId>,
-        look: Option<f32>,
-        events: &mut StepEvents,
-    ) -> Demand {
-        let Some(target) = target.filter(|t| t.is_finite() && !hold_still) else {
-            self.holding = true;
-            return Demand::HoldStill;
-        };
-        if self.holding {
-            // The time held still in the own slot is not a lack of progress.
-            self.avoider.reset();
-            self.holding = false;
-        }
-        self.build_obstacles(now, estimate.position(), owner);
-        let target = self.make_way(estimate.position(), target);
-        match self.avoider.steer(
-            now,
-            estimate,
-            self.velocity,
-            target.position(),
-            &self.obstacles,
-        ) {
-            Steer::Arrived => Demand::Pose(match look {
-                Some(theta) => Pose::new(target.x, target.y, theta),
-                None => target,
-            }),
-            Steer::Stuck(_) => {
-                events.stuck = true;
-                self.stats.stuck_steps = self.stats.stuck_steps.saturating_add(1);
-                Demand::HoldStill
-            }
-            Steer::Invalid => Demand::HoldStill,
-            steer => {
-                events.avoiding = matches!(steer, Steer::Avoiding { .. });
-                Demand::Velocity {
-                    velocity: steer.velocity(),
-                    heading: look,
-                }
-            }
-        }
-    }
-
-    /// A target inside an obstacle's safety circle cannot be reached: the limit cycle would carry
-    /// the robot round a teammate without end, ever farther from the formation, and a static
-    /// obstacle would stop it for good. Before a formation has converged, or where it passes
-    /// obstacles, targets do fall there; so the target is moved to the nearest point outside the
-    /// safety circle (two passes, for targets between two obstacles): the robot goes as close as
-    /// it can, and position feedback (eq. 10 from its current estimate) takes it from there.
-    fn make_way(&self, me: Vec2, target: Pose) -> Pose {
-        let mut goal = target.position();
-        for _ in 0..2 {
-            for o in self.obstacles.as_slice() {
-                let core = o.core_point(goal);
-                // Static obstacles get a comfort band as well: a target just outside the safety
-                // circle draws the straight path into the obstacle's cycle, and a robot carried
-                // round a wall's cycle would carry the formation with it (position feedback).
-                let comfort = match o.source() {
-                    crate::avoidance::ObstacleSource::Teammate(_) => 0.0,
-                    _ => STATIC_COMFORT_M,
-                };
-                let safety =
-                    o.size() + self.config.radius_m + self.config.avoider.safety_margin + comfort;
-                let away = goal - core;
-                let d = away.norm();
-                if d < safety {
-                    let dir = if d > 1e-3 {
-                        away / d
-                    } else {
-                        (me - core) / (me - core).norm().max(1e-3)
-                    };
-                    goal = core + dir * (safety + 0.01);
-                }
-            }
-        }
-        Pose::new(goal.x, goal.y, target.theta)
-    }
-
-    /// Masks the scan's returns that are teammates (by their heartbeats): a teammate is avoided
-    /// as a moving obstacle by its broadcast velocity, and must not narrow a passage.
-    fn mask_teammates(&mut self, scan: &RangeScan, pose: Pose, live: &[mission::LiveTeammate]) {
-        self.scan_mask.clear();
-        if live.is_empty() {
-            return;
-        }
-        let max = scan.max_range;
-        // A teammate's position is a fraction of a second old: allow for that.
-        let reach = self.config.teammate_radius_m[0].max(self.config.teammate_radius_m[1]) + 0.3;
-        let (mut s, mut c) = crate::avoidance::sin_cos(pose.theta + scan.angle_min);
-        let (ds, dc) = crate::avoidance::sin_cos(scan.angle_increment);
-        for (k, &r) in scan.ranges.iter().enumerate() {
-            if r.is_finite() && r < max {
-                let hit = pose.position() + Vec2::new(c, s) * r;
-                if live
-                    .iter()
-                    .any(|t| (t.1 - hit).norm_squared() < reach * reach)
-                {
-                    self.scan_mask.insert(k);
-                }
-            }
-            // Rotate (c, s) by one beam.
-            (c, s) = (c * dc - s * ds, s * dc + c * ds);
-        }
-    }
-
-    /// The obstacles of this step: the map's, the scan's, and every live teammate from its
-    /// latest heartbeat. The owner of the slot holds still (every robot knows the schedule), so
-    /// its heartbeat's velocity is not carried forward: it has stopped where it was.
-    fn build_obstacles(&mut self, now: Instant, me: Vec2, owner: Option<RobotId>) {
-        self.obstacles.clear();
-        for o in self
-            .config
-            .map_obstacles
-            .iter()
-            .chain(self.scan_obstacles.as_slice())
-        {
-            let _ = self.obstacles.push_nearest(*o, me);
-        }
-        let own = self.link.sender();
-        for (i, t) in self.teammates.iter().enumerate() {
-            let Some((hb, at)) = t.heartbeat else {
-                continue;
-            };
-            let age = now - at;
-            if i == own.index() || age > self.config.heartbeat_max_age {
-                continue;
-            }
-            // A heartbeat overdue (heartbeats come every slot; frames were lost) says less and
-            // less where the teammate is: its disc grows with the delay, by how far it could
-            // have strayed from its broadcast velocity.
-            let overdue = (age.secs_f32() - self.config.protocol.slot_length.secs_f32()).max(0.0);
-            let stray = (overdue * TEAMMATE_STRAY_M_S).min(TEAMMATE_STRAY_MAX_M);
-            let radius = self.config.teammate_radius_m[hb.body as usize] + stray;
-            let id = RobotId(i as u8);
-            let hb = if owner == Some(id) {
-                Heartbeat {
-                    vx: protocol::Speed::ZERO,
-                    vy: protocol::Speed::ZERO,
-                    ..hb
-                }
-            } else {
-                hb
-            };
-            if let Ok(o) = Obstacle::from_heartbeat(id, &hb, radius, age) {
-                let _ = self.obstacles.push_nearest(o, me);
-            }
-        }
     }
 }

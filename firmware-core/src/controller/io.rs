@@ -1,0 +1,117 @@
+//! What crosses the Controller's boundary: the inputs of a step, its outputs and events, a radio
+//! payload, and the Controller's own counters.
+
+use crate::geometry::Pose;
+use crate::motion::BodyCommand;
+use crate::sensors::{OdometryDelta, RangeScan, Sighting};
+use crate::time::Instant;
+use protocol::{RADIO_PAYLOAD_LEN, RobotId};
+
+use super::MAX_TX_PER_STEP;
+
+/// One radio payload: up to 32 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RadioPayload {
+    len: u8,
+    bytes: [u8; RADIO_PAYLOAD_LEN],
+}
+
+impl RadioPayload {
+    /// An empty payload.
+    pub const EMPTY: Self = Self {
+        len: 0,
+        bytes: [0; RADIO_PAYLOAD_LEN],
+    };
+
+    /// A payload holding `bytes`, or `None` if they do not fit 32 bytes.
+    pub fn new(bytes: &[u8]) -> Option<Self> {
+        let mut p = Self::EMPTY;
+        p.bytes.get_mut(..bytes.len())?.copy_from_slice(bytes);
+        p.len = bytes.len() as u8;
+        Some(p)
+    }
+
+    /// The bytes.
+    pub fn as_bytes(&self) -> &[u8] {
+        self.bytes.get(..self.len as usize).unwrap_or(&[])
+    }
+}
+
+/// What the devices delivered since the previous step. `None` means "no reading": the device
+/// failed or had nothing new; the Controller carries on without it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Inputs<'a> {
+    /// Motion since the previous step.
+    pub odometry: Option<OdometryDelta>,
+    /// A new camera frame's sightings (possibly none seen).
+    pub sightings: Option<&'a [Sighting]>,
+    /// A new range scan.
+    pub scan: Option<&'a RangeScan>,
+    /// Radio payloads received.
+    pub frames: &'a [RadioPayload],
+    /// With [`Localization::External`](super::Localization::External): the tracker's pose.
+    pub external_pose: Option<Pose>,
+}
+
+/// What happened in a step that the application may want to know.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StepEvents {
+    /// A formation switch took effect.
+    pub switched: bool,
+    /// This robot saw a narrow passage ahead and told the team.
+    pub passage_ahead: bool,
+    /// This robot was the last through the passage and told the team.
+    pub passage_cleared: bool,
+    /// The avoider cannot make progress toward the target.
+    pub stuck: bool,
+    /// An obstacle's limit cycle governs the motion (Section 2.3).
+    pub avoiding: bool,
+    /// The filter's validity q has fallen below [`ControllerConfig::lost_validity`](super::ControllerConfig::lost_validity): the robot
+    /// stops, turns in place to look for landmarks and teammates, and broadcasts no pose, until
+    /// q is back above [`ControllerConfig::found_validity`](super::ControllerConfig::found_validity).
+    pub lost: bool,
+}
+
+/// What the step asks of the devices.
+#[derive(Debug, Clone)]
+pub struct Outputs {
+    /// The body command, within the body's limits.
+    pub command: BodyCommand,
+    /// Frames to transmit, in order.
+    pub transmit: heapless::Vec<RadioPayload, MAX_TX_PER_STEP>,
+    /// This robot's own slot: it holds still.
+    pub hold_still: bool,
+    /// The physical target it drives to, if it has one.
+    pub target: Option<Pose>,
+    /// Its pose estimate.
+    pub estimate: Pose,
+    /// Its landmark-recognition validity q.
+    pub validity: f32,
+    /// Its id on the radio (changes once a dependent robot's claim succeeds).
+    pub id: RobotId,
+    /// Events of this step.
+    pub events: StepEvents,
+    /// Call `step` again at the latest at this time.
+    pub next_step_at: Instant,
+}
+
+/// The Controller's own counters; the link's receive counters are in [`Controller::rx_stats`](super::Controller::rx_stats).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ControllerStats {
+    /// Steps taken.
+    pub steps: u32,
+    /// Steps without odometry.
+    pub odometry_missing: u32,
+    /// Odometry readings the filter refused (non-finite or implausible).
+    pub odometry_refused: u32,
+    /// Sightings used by the filter.
+    pub sightings_used: u32,
+    /// Sightings refused (unknown teammate, out of range, misread).
+    pub sightings_refused: u32,
+    /// Frames sent.
+    pub frames_sent: u32,
+    /// Messages that could not be encoded (a value out of the wire's range).
+    pub encode_errors: u32,
+    /// Steps in which the avoider reported stuck.
+    pub stuck_steps: u32,
+}
