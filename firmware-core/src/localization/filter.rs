@@ -1171,6 +1171,14 @@ impl<const N: usize> ParticleFilter<N> {
         self.ess
     }
 
+    /// Whether recent sightings agree with the belief: ℓ, the running mean of their
+    /// likelihoods (the consistency factor of [`ParticleFilter::validity`]), in [0, 1]; about ½
+    /// for a localized filter, near the likelihood floor for a kidnapped one, 0 before any
+    /// sighting.
+    pub fn sighting_consistency(&self) -> f32 {
+        self.likelihood_ema.clamp(0.0, 1.0)
+    }
+
     /// The fraction of particles augmented MCL would replace now: `max(0, 1 - w_fast/w_slow)`.
     pub fn recovery_fraction(&self) -> f32 {
         if self.config.recovery_alpha_slow > 0.0 && self.w_slow > 0.0 {
