@@ -1,0 +1,217 @@
+//! The narrow-passage detector: the free width ahead along the direction of travel.
+
+use super::beams::{BeamMask, Beams};
+use super::extract::ExtractParams;
+use super::{pose_ok, scan_ok};
+use crate::config::MAX_SCAN_BEAMS;
+use crate::geometry::{Pose, Vec2};
+use crate::sensors::RangeScan;
+
+/// A narrow passage ahead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Passage {
+    /// The middle of the free gap, world frame, metres.
+    pub centre: Vec2,
+    /// The free width, metres (robot radii not subtracted).
+    pub width: f32,
+    /// How far ahead along the direction of travel, metres.
+    pub distance: f32,
+}
+
+/// Slices of the look-ahead corridor.
+const SLICES: usize = 12;
+
+/// The narrowest free width ahead of a robot at `pose` travelling along `heading` (radians,
+/// world), if it is below `min_width` within `lookahead` metres (see the module documentation).
+/// `None` when the way ahead is at least `min_width` wide, and for unusable inputs (a bad scan,
+/// pose, heading, or a non-positive width or look-ahead). The Controller raises "narrow passage
+/// ahead: switch to line" on `Some` for its formation's width.
+///
+/// ```
+/// use firmware_core::avoidance::perception::detect_narrow_passage;
+/// use firmware_core::geometry::Pose;
+/// use firmware_core::sensors::RangeScan;
+///
+/// // A corridor 2 m wide seen from its middle, walls at y = ±1 (beams over ±90°, 1° apart).
+/// let mut scan = RangeScan::new(-core::f32::consts::FRAC_PI_2, 1f32.to_radians(), 6.0);
+/// for k in 0..181 {
+///     let a = scan.angle_min + k as f32 * scan.angle_increment;
+///     let to_wall = if a.sin().abs() > 1e-3 { 1.0 / a.sin().abs() } else { 6.0 };
+///     scan.ranges.push(to_wall.min(6.0)).unwrap();
+/// }
+/// let pose = Pose::new(0.0, 0.0, 0.0);
+/// // A 1.5 m formation fits; a 2.5 m one does not.
+/// assert_eq!(detect_narrow_passage(&scan, pose, 0.0, 1.5, 3.0), None);
+/// let p = detect_narrow_passage(&scan, pose, 0.0, 2.5, 3.0).unwrap();
+/// assert!((p.width - 2.0).abs() < 0.05 && p.centre.y.abs() < 0.05);
+/// ```
+#[must_use]
+pub fn detect_narrow_passage(
+    scan: &RangeScan,
+    pose: Pose,
+    heading: f32,
+    min_width: f32,
+    lookahead: f32,
+) -> Option<Passage> {
+    detect_narrow_passage_masked(scan, &BeamMask::NONE, pose, heading, min_width, lookahead)
+}
+
+/// [`detect_narrow_passage`] with the beams of `mask` read as "nothing there" (seen free up to
+/// the sensor's range).
+#[must_use]
+pub fn detect_narrow_passage_masked(
+    scan: &RangeScan,
+    mask: &BeamMask,
+    pose: Pose,
+    heading: f32,
+    min_width: f32,
+    lookahead: f32,
+) -> Option<Passage> {
+    let ok = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0e3;
+    if !(scan_ok(scan) && pose_ok(&pose) && heading.is_finite() && ok(min_width) && ok(lookahead)) {
+        return None;
+    }
+    let robot = pose.position();
+    let (sin, cos) = crate::fastmath::sin_cos(heading);
+    let h = Vec2::new(cos, sin);
+    let half = 2.0 * min_width;
+    let slice_len = lookahead / SLICES as f32;
+    // Every return inside the window as one sortable word: lateral offset in millimetres times 16,
+    // plus its slice (at most 12): sorting the words sorts by offset. 4 bytes a return.
+    let mut pts: heapless::Vec<i32, MAX_SCAN_BEAMS> = heapless::Vec::new();
+    for beam in Beams::new(scan, mask, pose, ExtractParams::default().min_range) {
+        if beam.range.is_none() {
+            continue;
+        }
+        let d = beam.point - robot;
+        let along = h.dot(&d);
+        let across = crate::avoidance::geom::cross(h, d);
+        if along < 0.0 || along >= lookahead + slice_len || across.abs() > half {
+            continue;
+        }
+        let slice = ((along / slice_len) as i32).clamp(0, SLICES as i32);
+        // |across| ≤ 2 km (min_width ≤ 1 km): at most 2·10⁶ mm, times 16 well inside i32.
+        let _ = pts.push((crate::fastmath::round(across * 1000.0) as i32) * 16 + slice);
+    }
+    sort_words(&mut pts);
+    // One pass over the returns in lateral order: each return bounds the free intervals of its
+    // own slice and its two neighbours.
+    #[derive(Clone, Copy)]
+    struct SliceState {
+        left_edge: f32,
+        any: bool,
+        widest: Option<(f32, f32)>, // (width, lateral centre)
+    }
+    let mut slices = [SliceState {
+        left_edge: -half,
+        any: false,
+        widest: None,
+    }; SLICES];
+    let lateral = Vec2::new(-h.y, h.x);
+    let consider = |st: &mut SliceState, slice: usize, hi: f32, edge: bool| {
+        let (lo, width) = (st.left_edge, hi - st.left_edge);
+        if width <= 0.0 || st.widest.is_some_and(|(w, _)| width <= w) {
+            return;
+        }
+        let mid = 0.5 * (lo + hi);
+        let at = robot + h * ((slice as f32 + 0.5) * slice_len) + lateral * mid;
+        // Between two returns, free unless the laser saw a surface there (a hidden gap, in the
+        // shadow of something nearer, is room the team may use). Beyond the outermost return,
+        // free only where seen free: what lies behind a wall is unknown, not room.
+        let usable = match seen(scan, mask, pose, at) {
+            Seen::Free => true,
+            Seen::Hidden => !edge,
+            Seen::Occupied => false,
+        };
+        if usable {
+            st.widest = Some((width, mid));
+        }
+    };
+    for &key in pts.iter() {
+        let (s, c) = (
+            key.rem_euclid(16) as usize,
+            key.div_euclid(16) as f32 * 1.0e-3,
+        );
+        for t in s.saturating_sub(1)..(s + 2).min(SLICES) {
+            if let Some(st) = slices.get_mut(t) {
+                consider(st, t, c, !st.any);
+                st.any = true;
+                st.left_edge = c;
+            }
+        }
+    }
+    let mut best: Option<Passage> = None;
+    for (slice, st) in slices.iter_mut().enumerate() {
+        if !st.any {
+            continue;
+        }
+        consider(st, slice, half, true);
+        // No usable interval: nothing known to pass through (a wall across the way, or all
+        // hidden). Not a passage; the avoider deals with a blocked way.
+        let Some((width, mid)) = st.widest else {
+            continue;
+        };
+        let mid_along = (slice as f32 + 0.5) * slice_len;
+        if width < min_width && best.is_none_or(|b| width < b.width) {
+            best = Some(Passage {
+                centre: robot + h * mid_along + lateral * mid,
+                width,
+                distance: mid_along,
+            });
+        }
+    }
+    best
+}
+
+/// What the laser knows of a point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Seen {
+    /// The beam toward it went beyond it.
+    Free,
+    /// The beam toward it ended there (within the beam's footprint): the point is on a surface.
+    Occupied,
+    /// The beam toward it ended short of it, or none points there: unknown.
+    Hidden,
+}
+
+/// What the beam toward `at` says of it.
+fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
+    let d = at - pose.position();
+    let dist = crate::avoidance::geom::norm(d);
+    let bearing =
+        crate::geometry::wrap_angle(crate::fastmath::atan2(d.y, d.x) - pose.theta - scan.angle_min);
+    let bearing = if bearing < 0.0 {
+        bearing + core::f32::consts::TAU
+    } else {
+        bearing
+    };
+    let k = crate::fastmath::round(bearing / scan.angle_increment);
+    if !(k >= 0.0 && (k as usize) < scan.ranges.len()) {
+        return Seen::Hidden; // outside the field of view
+    }
+    // A surface seen at a grazing angle spreads over the gap between two beams.
+    let footprint = 0.05f32.max(2.0 * dist * scan.angle_increment);
+    match mask.range(scan, k as usize) {
+        Some(r) if r.is_finite() && r >= scan.max_range => Seen::Free,
+        Some(r) if r.is_finite() && r > dist + footprint => Seen::Free,
+        Some(r) if r.is_finite() && r >= dist - footprint => Seen::Occupied,
+        _ => Seen::Hidden,
+    }
+}
+
+/// Sorts the passage detector's words ascending: a Shell sort (Ciura's gaps), in place. At most
+/// [`MAX_SCAN_BEAMS`] words, and beams come in angular order, mostly near their place already;
+/// core's `sort_unstable` is no faster here and costs some 8 KB of flash on a Cortex-M4F.
+pub(super) fn sort_words(v: &mut [i32]) {
+    for gap in [57, 23, 10, 4, 1] {
+        for i in gap..v.len() {
+            let x = v[i];
+            let mut j = i;
+            while j >= gap && v[j - gap] > x {
+                v[j] = v[j - gap];
+                j -= gap;
+            }
+            v[j] = x;
+        }
+    }
+}

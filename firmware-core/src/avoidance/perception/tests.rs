@@ -1,0 +1,260 @@
+//! The perception's promises: posts become circles at their centres, walls segments, every return
+//! is covered, a mask is a copy with those beams at the sensor's range; passages are measured.
+
+use super::beams::Beams;
+use super::passage::sort_words;
+use crate::avoidance::Obstacles;
+use crate::config::MAX_SCAN_BEAMS;
+use crate::geometry::Vec2;
+
+#[test]
+fn words_sort_like_core() {
+    let mut rng = crate::rng::Rng::new(5);
+    for n in [0usize, 1, 2, 7, 58, 181] {
+        for _ in 0..20 {
+            let mut v: heapless::Vec<i32, 181> = (0..n)
+                .map(|_| rng.next_u32() as i32 >> (rng.below(24) + 4))
+                .collect();
+            let mut want = v.clone();
+            want.sort_unstable();
+            sort_words(&mut v);
+            assert_eq!(v, want);
+        }
+    }
+}
+
+use super::*;
+use crate::avoidance::Shape;
+use proptest::prelude::*;
+
+/// A 181-beam scan over ±90° of circles (centre, radius) and segments (a, b), by ray casting.
+fn cast(pose: Pose, circles: &[(Vec2, f32)], walls: &[(Vec2, Vec2)], max: f32) -> RangeScan {
+    let inc = 1f32.to_radians();
+    let mut scan = RangeScan::new(-core::f32::consts::FRAC_PI_2, inc, max);
+    for k in 0..181 {
+        let a = pose.theta - core::f32::consts::FRAC_PI_2 + k as f32 * inc;
+        let dir = Vec2::new(a.cos(), a.sin());
+        let o = pose.position();
+        let mut best = max;
+        for &(c, r) in circles {
+            let m = o - c;
+            let b = m.dot(&dir);
+            let disc = b * b - (m.norm_squared() - r * r);
+            if disc >= 0.0 {
+                let t = -b - disc.sqrt();
+                if t > 0.0 {
+                    best = best.min(t);
+                }
+            }
+        }
+        for &(p, q) in walls {
+            let e = q - p;
+            let den = dir.x * e.y - dir.y * e.x;
+            if den.abs() > 1e-9 {
+                let ap = p - o;
+                let t = (ap.x * e.y - ap.y * e.x) / den;
+                let u = (ap.x * dir.y - ap.y * dir.x) / den;
+                if t > 0.0 && (0.0..=1.0).contains(&u) {
+                    best = best.min(t);
+                }
+            }
+        }
+        scan.ranges.push(best).unwrap();
+    }
+    scan
+}
+
+fn covered(p: Vec2, obs: &Obstacles) -> bool {
+    obs.as_slice().iter().any(|o| o.surface_distance(p) <= 1e-4)
+}
+
+#[test]
+fn a_post_becomes_a_circle_and_a_wall_a_segment() {
+    let pose = Pose::new(0.0, 0.0, 0.0);
+    let scan = cast(
+        pose,
+        &[(Vec2::new(2.0, 0.5), 0.2)],
+        &[(Vec2::new(-1.0, -1.0), Vec2::new(4.0, -1.0))],
+        4.0,
+    );
+    let mut out = Obstacles::new();
+    let rep = extract_obstacles(&scan, pose, &ExtractParams::default(), &mut out).unwrap();
+    assert_eq!(rep.dropped, 0);
+    let circles: Vec<_> = out
+        .as_slice()
+        .iter()
+        .filter_map(|o| match o.shape() {
+            Shape::Circle { centre, radius } => Some((centre, radius)),
+            _ => None,
+        })
+        .collect();
+    let segments = out
+        .as_slice()
+        .iter()
+        .filter(|o| matches!(o.shape(), Shape::Segment { .. }))
+        .count();
+    // The post: one circle near it, about its size. (At grazing incidence the wall's far end
+    // may break off into small circles of its own: the beams spread there.)
+    let near_post: Vec<_> = circles
+        .iter()
+        .filter(|(c, _)| (c - Vec2::new(2.0, 0.5)).norm() < 0.5)
+        .collect();
+    assert_eq!(near_post.len(), 1, "{out:?}");
+    assert!((near_post[0].0 - Vec2::new(2.0, 0.5)).norm() < 0.25);
+    assert!(near_post[0].1 < 0.35);
+    for (c, _) in &circles {
+        assert!(c.y > 0.0 || (c.y + 1.0).abs() < 0.05, "{out:?}");
+    }
+    // A straight wall seen from one side: one segment.
+    assert_eq!(segments, 1, "{out:?}");
+}
+
+#[test]
+fn posts_are_fitted_at_their_centre() {
+    // Seen from the side at 2.5 m, a 0.35 m post shows a short arc: the fit finds the centre
+    // the mean of the arc would miss by about half the radius.
+    for (x, y, r) in [(2.5f32, 0.0f32, 0.35f32), (1.5, -1.0, 0.2), (0.0, 2.0, 0.3)] {
+        let pose = Pose::new(0.0, 0.0, 0.3);
+        let scan = cast(pose, &[(Vec2::new(x, y), r)], &[], 4.0);
+        let mut out = Obstacles::new();
+        extract_obstacles(&scan, pose, &ExtractParams::default(), &mut out).unwrap();
+        assert_eq!(out.len(), 1, "{out:?}");
+        let Shape::Circle { centre, radius } = out.as_slice()[0].shape() else {
+            panic!("{out:?}")
+        };
+        assert!(
+            (centre - Vec2::new(x, y)).norm() < 0.03,
+            "{centre:?} for {x},{y},{r}"
+        );
+        assert!((radius - r).abs() < 0.05, "{radius} for {r}");
+    }
+}
+
+#[test]
+fn bad_scans_are_refused_and_bad_beams_ignored() {
+    let pose = Pose::new(0.0, 0.0, 0.0);
+    let mut out = Obstacles::new();
+    let mut scan = RangeScan::new(0.0, f32::NAN, 4.0);
+    assert_eq!(
+        extract_obstacles(&scan, pose, &ExtractParams::default(), &mut out),
+        Err(PerceptionError::BadScan)
+    );
+    scan.angle_increment = 0.01;
+    for r in [f32::NAN, f32::INFINITY, -1.0, 1.0, 1.0, f32::NEG_INFINITY] {
+        scan.ranges.push(r).unwrap();
+    }
+    let rep = extract_obstacles(&scan, pose, &ExtractParams::default(), &mut out).unwrap();
+    assert_eq!(rep.invalid_beams, 4);
+    assert_eq!(rep.added, 1);
+    let bad_pose = Pose::new(f32::NAN, 0.0, 0.0);
+    assert_eq!(
+        extract_obstacles(&scan, bad_pose, &ExtractParams::default(), &mut out),
+        Err(PerceptionError::BadPose)
+    );
+    assert_eq!(detect_narrow_passage(&scan, bad_pose, 0.0, 1.0, 3.0), None);
+}
+
+#[test]
+fn narrow_gap_between_an_obstacle_and_a_wall() {
+    // Corridor walls at y = ±1; an obstacle of radius 0.3 at (2.5, −0.3): the free ways are
+    // [−1, −0.6] (0.4 m) and [0, 1] (1.0 m) wide.
+    let pose = Pose::new(0.0, 0.0, 0.0);
+    let walls = [
+        (Vec2::new(-1.0, 1.0), Vec2::new(8.0, 1.0)),
+        (Vec2::new(-1.0, -1.0), Vec2::new(8.0, -1.0)),
+    ];
+    let scan = cast(pose, &[(Vec2::new(2.5, -0.3), 0.3)], &walls, 6.0);
+    let p = detect_narrow_passage(&scan, pose, 0.0, 1.5, 4.0).expect("narrow");
+    assert!((p.width - 1.0).abs() < 0.1, "{p:?}");
+    assert!((p.centre.y - 0.5).abs() < 0.1, "{p:?}");
+    assert!((p.distance - 2.5).abs() < 0.5, "{p:?}");
+    // The corridor itself is 2 m wide: a 1.5 m formation fits where there is no obstacle.
+    let clear = cast(pose, &[], &walls, 6.0);
+    assert_eq!(detect_narrow_passage(&clear, pose, 0.0, 1.5, 4.0), None);
+    // A single wall beside open space is not a passage.
+    let one = cast(pose, &[], &walls[..1], 6.0);
+    assert_eq!(detect_narrow_passage(&one, pose, 0.0, 1.5, 4.0), None);
+    // An obstacle in the open is not a passage either: there is room beside it.
+    let open = cast(pose, &[(Vec2::new(2.5, 0.0), 0.3)], &[], 6.0);
+    assert_eq!(detect_narrow_passage(&open, pose, 0.0, 1.5, 4.0), None);
+}
+
+#[test]
+fn beam_mask_sets_and_clears() {
+    let mut m = BeamMask::NONE;
+    assert!(m.is_empty());
+    for k in [0usize, 31, 32, 180] {
+        assert!(!m.contains(k));
+        m.insert(k);
+        assert!(m.contains(k));
+    }
+    assert!(!m.contains(1) && !m.contains(33) && !m.contains(179));
+    // Beyond the largest scan: ignored, never masked.
+    m.insert(MAX_SCAN_BEAMS + 100);
+    assert!(!m.contains(MAX_SCAN_BEAMS + 100));
+    m.clear();
+    assert!(m.is_empty() && !m.contains(180));
+}
+
+proptest! {
+    /// A masked beam reads exactly as a return at the sensor's range: both perception
+    /// functions give what they give for a copy of the scan with those beams set to it.
+    #[test]
+    fn a_mask_is_a_copy_with_max_range(
+        x in -2.0f32..2.0, y in -2.0f32..2.0, theta in -3.2f32..3.2,
+        circles in proptest::collection::vec((-5.0f32..5.0, -5.0f32..5.0, 0.05f32..0.8), 0..5),
+        walls in proptest::collection::vec((-5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0), 0..3),
+        masked in proptest::collection::vec(0usize..181, 0..60),
+        nan_at in proptest::collection::vec(0usize..181, 0..3),
+        heading in -3.2f32..3.2, width in 0.5f32..3.0,
+    ) {
+        let pose = Pose::new(x, y, theta);
+        let circles: Vec<_> = circles.iter().map(|&(a, b, r)| (Vec2::new(a, b), r)).collect();
+        let walls: Vec<_> = walls.iter().map(|&(a, b, c, d)| (Vec2::new(a, b), Vec2::new(c, d))).collect();
+        let mut scan = cast(pose, &circles, &walls, 4.0);
+        for &k in &nan_at { scan.ranges[k] = f32::NAN; }
+        let mut mask = BeamMask::NONE;
+        let mut copy = scan.clone();
+        for &k in &masked {
+            // As the Controller masks: returns only.
+            if scan.ranges[k].is_finite() && scan.ranges[k] < scan.max_range {
+                mask.insert(k);
+                copy.ranges[k] = copy.max_range;
+            }
+        }
+        let params = ExtractParams::default();
+        let (mut a, mut b) = (Obstacles::new(), Obstacles::new());
+        let ra = extract_obstacles_masked(&scan, &mask, pose, &params, &mut a);
+        let rb = extract_obstacles(&copy, pose, &params, &mut b);
+        prop_assert_eq!(ra, rb);
+        prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        prop_assert_eq!(
+            detect_narrow_passage_masked(&scan, &mask, pose, heading, width, 3.0),
+            detect_narrow_passage(&copy, pose, heading, width, 3.0)
+        );
+    }
+
+    /// Every return of the scan lies inside an extracted obstacle (when nothing is dropped),
+    /// whatever the scene and the pose; NaN beams change nothing.
+    #[test]
+    fn every_return_is_covered(
+        x in -3.0f32..3.0, y in -3.0f32..3.0, theta in -3.2f32..3.2,
+        circles in proptest::collection::vec((-5.0f32..5.0, -5.0f32..5.0, 0.05f32..0.8), 0..5),
+        walls in proptest::collection::vec((-5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0), 0..3),
+        nan_at in proptest::collection::vec(0usize..181, 0..5),
+    ) {
+        let pose = Pose::new(x, y, theta);
+        let circles: Vec<_> = circles.iter().map(|&(a, b, r)| (Vec2::new(a, b), r)).collect();
+        let walls: Vec<_> = walls.iter().map(|&(a, b, c, d)| (Vec2::new(a, b), Vec2::new(c, d))).collect();
+        let mut scan = cast(pose, &circles, &walls, 4.0);
+        for &k in &nan_at { scan.ranges[k] = f32::NAN; }
+        let mut out = Obstacles::new();
+        let rep = extract_obstacles(&scan, pose, &ExtractParams::default(), &mut out).unwrap();
+        prop_assume!(rep.dropped == 0);
+        for (p, _) in Beams::new(&scan, &BeamMask::NONE, pose, ExtractParams::default().min_range)
+            .filter_map(|b| b.range.map(|r| (b.point, r)))
+        {
+            prop_assert!(covered(p, &out), "point {p:?} not covered by {out:?}");
+        }
+    }
+}
