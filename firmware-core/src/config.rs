@@ -16,6 +16,10 @@ const _: () = assert!(MAX_ROBOTS >= 1 && MAX_ROBOTS < protocol::RobotId::UNASSIG
 /// Most obstacles (static and moving) the avoidance layer tracks at once.
 pub const MAX_OBSTACLES: usize = 16;
 
+/// Most objects the scan tracker follows at once (`avoidance::Tracker`): the small clusters of a
+/// laser scan (bodies, posts) and the teammates seen by camera.
+pub const MAX_TRACKS: usize = 8;
+
 /// Most static landmarks in a localization map.
 pub const MAX_LANDMARKS: usize = 32;
 

@@ -9,7 +9,7 @@ use crate::config::{MAX_FRAMES_PER_STEP, MAX_SIGHTINGS};
 use crate::controller::{ConfigError, Controller, ControllerConfig, Inputs, Outputs, RadioPayload};
 use crate::inplace::init_fields;
 use crate::motion::BodyCommand;
-use crate::sensors::{OdometryDelta, RangeScan, Sighting};
+use crate::sensors::{Contact, OdometryDelta, RangeScan, Sighting};
 use crate::time::Instant;
 use core::mem::MaybeUninit;
 use protocol::RADIO_PAYLOAD_LEN;
@@ -82,6 +82,17 @@ pub trait Drive {
     /// # Errors
     /// The device's error; the body keeps its previous command or stops, as the hardware does.
     fn command(&mut self, command: &BodyCommand) -> Result<(), Self::Error>;
+
+    /// A touch felt since the previous call, if any: the bumpers a mobile base reports with its
+    /// motor state (a Pioneer's base sends its bumper segments and stall flags in every status
+    /// packet, beside the odometry). Bases without bumpers keep the default, which never feels
+    /// one.
+    ///
+    /// # Errors
+    /// The device's error (no contact is known for the step).
+    fn contact(&mut self) -> Result<Option<Contact>, Self::Error> {
+        Ok(None)
+    }
 }
 
 /// A device the robot does not have (a dependent robot's laser): never has a reading.
@@ -258,7 +269,15 @@ where
                 }
             }
         }
+        let contact = match self.drive.contact() {
+            Ok(c) => c,
+            Err(_) => {
+                count(&mut self.stats.drive_errors);
+                None
+            }
+        };
         let inputs = Inputs {
+            contact,
             odometry,
             sightings: fresh_camera.then_some(self.sightings.as_slice()),
             scan: fresh_scan.then_some(&self.scan),

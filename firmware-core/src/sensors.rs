@@ -100,3 +100,20 @@ impl RangeScan {
         }
     }
 }
+
+/// A touch: the body's bumper ring (or the base's stall detector) felt contact since the previous
+/// reading, at this bearing in the robot's frame (radians counter-clockwise from its heading, the
+/// middle of the pressed segment). The contact normal, pointing away from what was touched, is
+/// the opposite bearing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Bearing of the touch, radians, robot frame.
+    pub bearing_rad: f32,
+}
+
+impl Contact {
+    /// Whether the reading is usable: a finite bearing.
+    pub fn is_valid(&self) -> bool {
+        self.bearing_rad.is_finite()
+    }
+}

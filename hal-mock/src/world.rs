@@ -156,11 +156,13 @@ impl RangeSensor for RangePort {
     }
 }
 
-/// A drive port: the last command, for the world to apply.
+/// A drive port: the last command, for the world to apply, and the bumpers the world presses.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct DrivePort {
     /// The last command received.
     pub command: Option<BodyCommand>,
+    /// A touch the world felt since the firmware last read the bumpers (latched until read).
+    pub contact: Option<firmware_core::sensors::Contact>,
     /// The drive is dead: commands fail and the body stops.
     pub failed: bool,
 }
@@ -175,5 +177,13 @@ impl Drive for DrivePort {
         }
         self.command = Some(*command);
         Ok(())
+    }
+
+    fn contact(&mut self) -> Result<Option<firmware_core::sensors::Contact>, PortError> {
+        if self.failed {
+            self.contact = None;
+            return Err(PortError);
+        }
+        Ok(self.contact.take())
     }
 }

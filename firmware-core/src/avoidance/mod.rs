@@ -9,9 +9,14 @@
 //!   their heartbeats), validated on entry, in static storage.
 //! - [`Avoider`]: the per-step entry point, [`Avoider::steer`] → [`Steer`]: engaging and leaving
 //!   cycles, the sense of rotation with hysteresis, clusters of obstacles too close to pass
-//!   between, blending, a braking barrier, stuck detection. Its module documentation states every
-//!   rule.
+//!   between, blending, a braking barrier, stalls and the escape ladder that provably ends. Its
+//!   module documentation states every rule.
 //! - [`perception`]: a laser scan into obstacles, and the narrow-passage detector.
+//! - [`Tracker`]: the scan's small objects followed from scan to scan, with their velocities for
+//!   eq. 5's radius (robots that are not heard: the radio is down, or they are of another team),
+//!   and the teammate each was attributed to. How the Controller places teammates (sensed
+//!   first, believed last) and why other teams' robots are avoided through the tracker is in the
+//!   Controller's `obstacles` module.
 //!
 //! Motion control (turning the desired velocity into a body command within limits) is the
 //! sibling module [`crate::motion`].
@@ -21,7 +26,8 @@
 //! obstacles.clear();
 //! map obstacles in range        -> obstacles.push_nearest(o, position)
 //! extract_obstacles(scan, ...)  -> appends scan obstacles (independent robots; at scan rate)
-//! Obstacle::from_heartbeat(...) -> one per teammate, moved on by its velocity for the age
+//! tracker.update(now, &mut scan_obstacles) -> gives the scan's circles their velocities
+//! Obstacle::from_heartbeat(...) -> one per teammate not sensed, moved on by its velocity
 //! avoider.steer(now, pose, velocity, goal, &obstacles)        -> Steer
 //! body.command(pose, Demand::Velocity { velocity: steer.velocity(), heading: None }, dt)
 //!     (Demand::HoldStill for Arrived, Stuck, Invalid; Stuck is also an event to report)
@@ -40,26 +46,28 @@
 //!
 //! # Not supported
 //! Obstacles are circles and segments: other shapes are unions of them (obstacles too close to
-//! pass between are rounded as one cluster). Scan obstacles are taken as static (no tracking of
-//! their velocity) and as seen: a laser with a 180° field of view forgets what is behind it. The
+//! pass between are rounded as one cluster). Only the scan's circles are tracked (walls stay
+//! static), and only while seen: a laser with a 180° field of view forgets what is behind it. The
 //! avoider is reactive: it does not plan, so a goal beyond a dead end, or in a pocket it cannot
-//! leave without moving away from the goal for longer than `stuck_window`, is reported as stuck
-//! rather than found.
+//! leave by the escape ladder (the other way round, backing off), is reported as stuck rather
+//! than found.
 
 mod avoider;
 mod geom;
 mod limit_cycle;
 mod obstacle;
 pub mod perception;
+mod tracker;
 
 pub use crate::fastmath::sin_cos;
-pub use avoider::{Avoider, AvoiderParams, ParamsError, Steer, StuckReason};
+pub use avoider::{Avoider, AvoiderParams, ESCAPE_RUNGS, ParamsError, Steer, StuckReason};
 pub use geom::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S};
 pub use limit_cycle::{LimitCycle, LimitCycleError, Rotation, time_variable_radius};
 pub use obstacle::{
     DEFAULT_GAMMA, DEFAULT_RHO, MAX_EXTRAPOLATION_S, Obstacle, ObstacleError, ObstacleSource,
     Obstacles, Shape,
 };
+pub use tracker::{Track, Tracker, TrackerParams};
 
 #[cfg(test)]
 mod tests;

@@ -298,6 +298,11 @@ impl Obstacles {
         &self.items
     }
 
+    /// The obstacles, to change in place (the tracker gives scan obstacles their velocity).
+    pub fn as_mut_slice(&mut self) -> &mut [Obstacle] {
+        &mut self.items
+    }
+
     /// How many.
     pub fn len(&self) -> usize {
         self.items.len()

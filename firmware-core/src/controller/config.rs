@@ -4,7 +4,7 @@
 use core::fmt;
 
 use crate::avoidance::perception::ExtractParams;
-use crate::avoidance::{AvoiderParams, Obstacle};
+use crate::avoidance::{AvoiderParams, Obstacle, TrackerParams};
 use crate::config::MAX_OBSTACLES;
 use crate::formation::{ConfigError as ProtocolConfigError, ProtocolConfig};
 use crate::geometry::Pose;
@@ -118,6 +118,71 @@ impl PassagePolicy {
     };
 }
 
+/// How teammates are placed among the obstacles (see the `obstacles` module of the Controller):
+/// by what this robot senses of them first, by their heartbeats only where it senses nothing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TeammateAvoidance {
+    /// k of the inflation of a heartbeat-only teammate's disc, k·√(σ_me² + σ_them²), and of the
+    /// association gate: the error of the believed gap between two robots along the line that
+    /// joins them is the difference of two independent position errors, a normal variable of that
+    /// σ (each worst-axis σ bounds its projection); k = 2 covers 97.7 % of it on the side that
+    /// matters.
+    pub sigma_k: f32,
+    /// The most that inflation adds, metres: a teammate whose σ is larger (or unknown) is placed
+    /// no better by its heartbeat, and a disc grown past a formation's spacing would push every
+    /// neighbour's target away; this robot's laser, camera and bumpers take over there.
+    pub inflation_cap_m: f32,
+    /// Slack of the association gate beyond k·σ, metres: a fitted centre's error plus a
+    /// heartbeat's extrapolation error over its age.
+    pub association_slack_m: f32,
+    /// How far a scan cluster's radius may differ from a teammate's body and still be that
+    /// teammate, metres, beyond the beam spacing at the cluster's range.
+    pub size_tolerance_m: f32,
+    /// How long a teammate is placed where it was last seen (laser cluster, camera marker,
+    /// touch) before its heartbeat places it again.
+    pub seen_memory: Duration,
+}
+
+impl TeammateAvoidance {
+    /// k = 2, inflation at most 0.5 m, a 0.15 m association slack, 6 cm of size tolerance, and
+    /// half a second of memory (two laser scans at 5 Hz, five camera frames).
+    pub const DEFAULT: Self = Self {
+        sigma_k: 2.0,
+        inflation_cap_m: 0.5,
+        association_slack_m: 0.15,
+        size_tolerance_m: 0.06,
+        seen_memory: Duration::from_millis(500),
+    };
+}
+
+/// What the robot does after a touch (see the `contact` module of the Controller).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactPolicy {
+    /// How far it backs off along the contact normal before it goes on, metres.
+    pub backoff_m: f32,
+    /// At what speed, m/s.
+    pub backoff_speed: f32,
+    /// A second contact with the same body within this long is reported.
+    pub repeat_window: Duration,
+    /// This many contacts with one body within the window, or a contact that backing off does
+    /// not clear, make the robot pinned: it reports it and stops pushing.
+    pub pinned_after: u8,
+    /// How long the place of a touch is avoided as measured.
+    pub memory: Duration,
+}
+
+impl ContactPolicy {
+    /// Back off 0.2 m at 0.15 m/s; repeats within 10 s are reported, three make a pinned robot;
+    /// a touch is remembered for 3 s.
+    pub const DEFAULT: Self = Self {
+        backoff_m: 0.2,
+        backoff_speed: 0.15,
+        repeat_window: Duration::from_secs(10),
+        pinned_after: 3,
+        memory: Duration::from_secs(3),
+    };
+}
+
 /// Why a configuration was refused.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ConfigError {
@@ -179,6 +244,14 @@ pub struct ControllerConfig {
     pub motion: Gains,
     /// Range-scan obstacle extraction.
     pub extract: ExtractParams,
+    /// The scan tracker: velocities of the scan's objects, for eq. 5's radius.
+    pub tracker: TrackerParams,
+    /// How teammates are placed among the obstacles.
+    pub teammate_avoidance: TeammateAvoidance,
+    /// What the robot does after a touch.
+    pub contact: ContactPolicy,
+    /// With no laser scan and no teammate heard for this long, the robot is blind: it stops.
+    pub blind_after: Duration,
     /// Static obstacles the robot knows of in advance.
     pub map_obstacles: heapless::Vec<Obstacle, MAX_OBSTACLES>,
     /// The corridor behaviour.
@@ -225,6 +298,10 @@ impl ControllerConfig {
                 ..Gains::default()
             },
             extract: ExtractParams::default(),
+            tracker: TrackerParams::default(),
+            teammate_avoidance: TeammateAvoidance::DEFAULT,
+            contact: ContactPolicy::DEFAULT,
+            blind_after: Duration::from_secs(2),
             map_obstacles: heapless::Vec::new(),
             passage: PassagePolicy::DEFAULT,
             control_period: Duration::from_millis(50),
@@ -331,6 +408,33 @@ impl ControllerConfig {
         }
         if self.heartbeat_max_age.micros() <= 0 {
             return Err(ConfigError::Field("heartbeat_max_age"));
+        }
+        if !self.tracker.is_valid() {
+            return Err(ConfigError::Field("tracker"));
+        }
+        let t = &self.teammate_avoidance;
+        let non_neg = |v: f32| v.is_finite() && (0.0..=10.0).contains(&v);
+        if !(non_neg(t.sigma_k)
+            && non_neg(t.inflation_cap_m)
+            && non_neg(t.association_slack_m)
+            && non_neg(t.size_tolerance_m)
+            && t.seen_memory.micros() >= 0)
+        {
+            return Err(ConfigError::Field("teammate_avoidance"));
+        }
+        let c = &self.contact;
+        if !(positive(c.backoff_m)
+            && c.backoff_m <= 5.0
+            && positive(c.backoff_speed)
+            && c.backoff_speed <= 5.0
+            && c.repeat_window.micros() >= 0
+            && c.pinned_after >= 2
+            && c.memory.micros() >= 0)
+        {
+            return Err(ConfigError::Field("contact"));
+        }
+        if self.blind_after.micros() <= 0 {
+            return Err(ConfigError::Field("blind_after"));
         }
         let p = &self.passage;
         if !(positive(p.lookahead_m)

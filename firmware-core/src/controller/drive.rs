@@ -1,4 +1,5 @@
-//! From a target to what the body is asked to do: the avoider's velocity, holding still, and
+//! From a target to what the body is asked to do: the avoider's velocity, holding still, backing
+//! off a contact, stopping when blind, what the avoider's stalls and give-ups are reported as, and
 //! where a dependent legged robot faces.
 
 use super::{Controller, StepEvents, mission};
@@ -6,6 +7,7 @@ use crate::avoidance::Steer;
 use crate::fastmath;
 use crate::geometry::Pose;
 use crate::motion::Demand;
+use crate::sensors::Contact;
 use crate::time::Instant;
 use protocol::{RobotId, Role};
 
@@ -42,6 +44,33 @@ impl<const N: usize> Controller<N> {
             .map(|d| fastmath::atan2(d.y, d.x))
     }
 
+    /// Blind: no laser scan for `blind_after` and no teammate heard (`live` is empty: no
+    /// heartbeat within `heartbeat_max_age`) in a team of more than one robot. Such a robot
+    /// cannot see what it would avoid: it holds still (from the start of the run too, until it
+    /// hears a teammate), and says so once each time it stays blind for `blind_after`.
+    pub(super) fn update_blind(
+        &mut self,
+        now: Instant,
+        live: &[mission::LiveTeammate],
+        events: &mut StepEvents,
+    ) -> bool {
+        let after = self.config.blind_after;
+        let no_scan = self.last_scan_at.is_none_or(|t| now - t > after);
+        let alone = self.config.protocol.period_slots <= 1;
+        if !(no_scan && live.is_empty() && !alone) {
+            self.blind_since = None;
+            self.blind = false;
+            return false;
+        }
+        let since = *self.blind_since.get_or_insert(now);
+        if !self.blind && now - since >= after {
+            self.blind = true;
+            events.blind = true;
+        }
+        self.stats.blind_steps = self.stats.blind_steps.saturating_add(1);
+        true
+    }
+
     #[allow(clippy::too_many_arguments)]
     pub(super) fn demand(
         &mut self,
@@ -51,12 +80,22 @@ impl<const N: usize> Controller<N> {
         hold_still: bool,
         owner: Option<RobotId>,
         look: Option<f32>,
+        contact: Option<Contact>,
+        blind: bool,
         events: &mut StepEvents,
     ) -> Demand {
+        self.avoider.set_id(self.link.sender());
         let Some(target) = target.filter(|t| t.is_finite() && !hold_still) else {
             self.holding = true;
             return Demand::HoldStill;
         };
+        if blind {
+            self.holding = true;
+            return Demand::HoldStill;
+        }
+        if let Some(d) = self.handle_contact(now, estimate, contact, events) {
+            return d;
+        }
         if self.holding {
             // The time held still in the own slot is not a lack of progress.
             self.avoider.reset();
@@ -64,20 +103,38 @@ impl<const N: usize> Controller<N> {
         }
         self.build_obstacles(now, estimate.position(), owner);
         let target = self.make_way(estimate.position(), target);
-        match self.avoider.steer(
+        let steer = self.avoider.steer(
             now,
             estimate,
             self.velocity,
             target.position(),
             &self.obstacles,
-        ) {
+        );
+        if self.avoider.stalls() != self.stalls_seen {
+            self.stalls_seen = self.avoider.stalls();
+            if !matches!(steer, Steer::Stuck(_)) {
+                events.stalled = true;
+                self.stats.stalls = self.stats.stalls.saturating_add(1);
+            }
+        }
+        if !matches!(steer, Steer::Stuck(_)) {
+            self.unreachable_told = false;
+        }
+        match steer {
             Steer::Arrived => Demand::Pose(match look {
                 Some(theta) => Pose::new(target.x, target.y, theta),
                 None => target,
             }),
-            Steer::Stuck(_) => {
+            Steer::Stuck(why) => {
                 events.stuck = true;
                 self.stats.stuck_steps = self.stats.stuck_steps.saturating_add(1);
+                // Reported once a target, not retried until it moves.
+                if !self.unreachable_told {
+                    self.unreachable_told = true;
+                    events.unreachable = true;
+                    events.goal_blocked = why == crate::avoidance::StuckReason::GoalBlocked;
+                    self.stats.unreachable = self.stats.unreachable.saturating_add(1);
+                }
                 Demand::HoldStill
             }
             Steer::Invalid => Demand::HoldStill,

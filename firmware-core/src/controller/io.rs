@@ -3,7 +3,7 @@
 
 use crate::geometry::Pose;
 use crate::motion::BodyCommand;
-use crate::sensors::{OdometryDelta, RangeScan, Sighting};
+use crate::sensors::{Contact, OdometryDelta, RangeScan, Sighting};
 use crate::time::Instant;
 use protocol::{RADIO_PAYLOAD_LEN, RobotId};
 
@@ -51,6 +51,8 @@ pub struct Inputs<'a> {
     pub frames: &'a [RadioPayload],
     /// With [`Localization::External`](super::Localization::External): the tracker's pose.
     pub external_pose: Option<Pose>,
+    /// A touch felt since the previous step (bumpers): see [`crate::hal::Drive::contact`].
+    pub contact: Option<Contact>,
 }
 
 /// What happened in a step that the application may want to know.
@@ -70,6 +72,28 @@ pub struct StepEvents {
     /// stops, turns in place to look for landmarks and teammates, and broadcasts no pose, until
     /// q is back above [`ControllerConfig::found_validity`](super::ControllerConfig::found_validity).
     pub lost: bool,
+    // Avoidance and contact (the `avoid` events).
+    /// The avoider made no progress for its `stuck_window` and starts an escape (a new sense of
+    /// rotation, backing off, or yielding to a teammate with priority): once per stall.
+    pub stalled: bool,
+    /// The avoider tried every escape without progress, or the target lies inside a static
+    /// obstacle: it holds still until the target moves. Once per target.
+    pub unreachable: bool,
+    /// With `unreachable`: the target lies inside a static obstacle's safety circle (else the
+    /// escapes ran out).
+    pub goal_blocked: bool,
+    /// The bumpers felt a contact this step (a new one: not one it is already backing off from).
+    pub contact: bool,
+    /// A second contact with the same body (teammate, map obstacle, or place) within
+    /// [`ContactPolicy::repeat_window`](super::ContactPolicy::repeat_window).
+    pub repeated_contact: bool,
+    /// Backing off did not clear the contact, or contacts with one body keep coming: the robot
+    /// is pinned against it and stops pushing (it holds still until the contact clears).
+    pub pinned: bool,
+    /// The robot has no laser scan and hears no teammate: it cannot see what it would avoid, so
+    /// it stops. Reported once each time it stays so for
+    /// [`ControllerConfig::blind_after`](super::ControllerConfig::blind_after).
+    pub blind: bool,
 }
 
 /// What the step asks of the devices.
@@ -114,4 +138,16 @@ pub struct ControllerStats {
     pub encode_errors: u32,
     /// Steps in which the avoider reported stuck.
     pub stuck_steps: u32,
+    /// Stalls: no progress for the avoider's `stuck_window` (each starts an escape).
+    pub stalls: u32,
+    /// Targets given up as unreachable.
+    pub unreachable: u32,
+    /// Contacts felt by the bumpers.
+    pub contacts: u32,
+    /// Second contacts with the same body within the repeat window.
+    pub repeated_contacts: u32,
+    /// Times the robot found itself pinned.
+    pub pinned: u32,
+    /// Steps held still for want of a laser and the radio.
+    pub blind_steps: u32,
 }

@@ -23,14 +23,15 @@
 //! in, and the core's PRNG is seeded from the configuration.
 
 pub mod config;
+mod contact;
 mod drive;
 mod io;
 mod lost;
 pub mod mission;
 mod obstacles;
 
-use crate::avoidance::perception::{BeamMask, extract_obstacles_masked};
-use crate::avoidance::{Avoider, Obstacles};
+use crate::avoidance::perception::BeamMask;
+use crate::avoidance::{Avoider, Obstacles, Tracker};
 use crate::config::{MAX_FRAMES_PER_STEP, MAX_ROBOTS};
 use crate::formation::{Formation, Observation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
@@ -46,7 +47,10 @@ use protocol::{
     RxStats, Shape,
 };
 
-pub use config::{BodySpec, ConfigError, ControllerConfig, Localization, PassagePolicy, Sees};
+pub use config::{
+    BodySpec, ConfigError, ContactPolicy, ControllerConfig, Localization, PassagePolicy, Sees,
+    TeammateAvoidance,
+};
 pub use io::{ControllerStats, Inputs, Outputs, RadioPayload, StepEvents};
 use mission::Mission;
 
@@ -99,9 +103,20 @@ pub struct Controller<const N: usize> {
     holding: bool,
     lost: bool,
     route_speed: f32,
-    /// The beams of the step's scan that are teammates (see `mask_teammates`).
+    /// The beams of the step's scan that are teammates (see `perceive_scan`).
     scan_mask: BeamMask,
     stats: ControllerStats,
+    // Avoidance state (the `obstacles`, `contact` and `drive` modules).
+    tracker: Tracker,
+    contact: contact::ContactState,
+    /// This robot's worst-axis position σ, metres, from its last estimate.
+    sigma_me: f32,
+    last_scan_at: Option<Instant>,
+    blind_since: Option<Instant>,
+    /// Blind for `blind_after` (reported).
+    blind: bool,
+    stalls_seen: u32,
+    unreachable_told: bool,
 }
 
 impl<const N: usize> Controller<N> {
@@ -178,6 +193,14 @@ impl<const N: usize> Controller<N> {
             route_speed = 0.0;
             scan_mask = BeamMask::NONE;
             stats = ControllerStats::default();
+            tracker = Tracker::new(config.tracker);
+            contact = contact::ContactState::new();
+            sigma_me = 0.0;
+            last_scan_at = None;
+            blind_since = None;
+            blind = false;
+            stalls_seen = 0;
+            unreachable_told = false;
             config = config;
         }))
     }
@@ -295,6 +318,11 @@ impl<const N: usize> Controller<N> {
             heapless::Vec::new();
         self.receive(now, inputs.frames, &mut inbox);
         let (estimate, validity, uncertainty) = self.localize(now, inputs);
+        // Avoidance: this robot's σ, and the teammates its camera sees.
+        self.sigma_me = uncertainty.sigma_x.m().max(uncertainty.sigma_y.m());
+        if let Some(sightings) = inputs.sightings {
+            self.see_teammates(now, estimate, sightings);
+        }
 
         let observation = Observation {
             estimate,
@@ -306,15 +334,7 @@ impl<const N: usize> Controller<N> {
         let live = self.live_teammates();
         let scan = match inputs.scan {
             Some(scan) => {
-                self.mask_teammates(scan, estimate, &live);
-                self.scan_obstacles.clear();
-                let _ = extract_obstacles_masked(
-                    scan,
-                    &self.scan_mask,
-                    estimate,
-                    &self.config.extract,
-                    &mut self.scan_obstacles,
-                );
+                self.perceive_scan(now, scan, estimate, &live);
                 Some((scan, &self.scan_mask))
             }
             None => None,
@@ -354,11 +374,10 @@ impl<const N: usize> Controller<N> {
             switched: out.switched,
             passage_ahead: mission_out.passage_ahead,
             passage_cleared: mission_out.passage_cleared,
-            stuck: false,
-            avoiding: false,
-            lost: false,
+            ..StepEvents::default()
         };
         events.lost = self.update_lost(validity);
+        let blind = self.update_blind(now, &live, &mut events);
         let demand = if events.lost {
             self.lost_demand(estimate)
         } else {
@@ -370,6 +389,8 @@ impl<const N: usize> Controller<N> {
                 hold_still,
                 out.owner,
                 look,
+                inputs.contact,
+                blind,
                 &mut events,
             )
         };

@@ -1,10 +1,45 @@
-//! What the robot avoids this step: the map's obstacles, the scan's, and its teammates as moving
-//! obstacles; which laser beams are teammates; and formation targets kept out of safety circles.
+//! What the robot avoids this step: the map's obstacles, the scan's (tracked, with their
+//! velocities), its teammates as moving obstacles placed by what it senses of them before what
+//! they broadcast; which laser beams are teammates; and formation targets kept out of safety
+//! circles.
+//!
+//! # Teammates: sensed first, believed last
+//! A teammate is placed, in this order of preference, by
+//! 1. **a laser cluster attributed to it** (association, issue 22): a tracked scan circle is that
+//!    teammate only if its measured centre lies within k·√(σ_me² + σ_them²) + slack of where the
+//!    teammate's heartbeat puts it (both robots' uncertainty: see
+//!    [`TeammateAvoidance`](super::TeammateAvoidance)) *and* its radius matches the teammate's body
+//!    within the size tolerance and the beam spacing at its range. The teammate is then a disc
+//!    at the cluster's measured centre, as large as the cluster or the body, whichever is larger,
+//!    moving at its heartbeat's velocity. A cluster that matches no teammate stays a scan obstacle
+//!    (with its tracked velocity), and a teammate that matches no cluster is still placed by its
+//!    heartbeat: both are avoided.
+//! 2. **a camera sighting of its marker** (range and bearing): where it is relative to this
+//!    robot, whatever either belief says.
+//! 3. **a touch** (see the `contact` module): beside this robot, both radii away.
+//! 4. **its heartbeat**, moved on by its velocity for its age, grown by how far it could have
+//!    strayed since (an overdue heartbeat says less), and by k·√(σ_me² + σ_them²) (at most the
+//!    inflation cap): the gap two beliefs give is wrong by about that much.
+//!
+//! Each of 1-3 places the teammate for `seen_memory` after it was last sensed. Nothing is taken
+//! out of the obstacles for being a teammate: an attributed cluster becomes the teammate's disc.
+//! The beam mask, which only the narrow-passage detector reads (a teammate must not narrow a
+//! passage), covers attributed clusters only, and never a return closer than the robot's stopping
+//! distance plus its safety margin.
+//!
+//! # Robots of other teams
+//! They cannot be heard (a team's frames are authenticated with its key), so they are avoided as
+//! what a laser sees of them: tracked scan objects, whose velocities the tracker measures. No key,
+//! no protocol between teams and no trust in another team's word is needed, and it works as well
+//! against any moving thing that is not a robot. A robot without a laser sees no other team's
+//! robots; the ones with lasers avoid it, and its bumpers catch the rest.
 
 use super::{Controller, mission};
-use crate::avoidance::Obstacle;
+use crate::avoidance::{Obstacle, ObstacleSource};
+use crate::config::MAX_ROBOTS;
+use crate::fastmath;
 use crate::geometry::{Pose, Vec2};
-use crate::sensors::RangeScan;
+use crate::sensors::{RangeScan, Sighting, SightingTarget};
 use crate::time::Instant;
 use protocol::{Heartbeat, RobotId};
 
@@ -17,6 +52,49 @@ const TEAMMATE_STRAY_M_S: f32 = 0.2;
 const TEAMMATE_STRAY_MAX_M: f32 = 0.3;
 
 impl<const N: usize> Controller<N> {
+    /// A teammate's body radius, from its heartbeat: the one place that reads it (the body
+    /// class's radius today; the heartbeat's own `radius` with frame v2).
+    pub(super) fn teammate_radius(&self, hb: &Heartbeat) -> f32 {
+        self.config
+            .teammate_radius_m
+            .get(hb.body as usize)
+            .copied()
+            .unwrap_or(self.config.radius_m)
+    }
+
+    /// A teammate's body radius by id: from its heartbeat if one was heard, else the larger
+    /// body's.
+    pub(super) fn teammate_radius_of(&self, id: RobotId) -> f32 {
+        match self.teammates.get(id.index()).and_then(|t| t.heartbeat) {
+            Some((hb, _)) => self.teammate_radius(&hb),
+            None => self.config.teammate_radius_m[0].max(self.config.teammate_radius_m[1]),
+        }
+    }
+
+    /// A teammate's position σ, metres: the worst axis of the covariance it last broadcast;
+    /// `None` when it has not said.
+    fn teammate_sigma(&self, i: usize) -> Option<f32> {
+        let belief = self.teammates.get(i)?.belief?;
+        Some(fastmath::sqrt(belief.covariance.max_eigenvalue().max(0.0)))
+    }
+
+    /// The uncertainty term k·√(σ_me² + σ_them²), capped: by how much a heartbeat-only
+    /// teammate's disc grows, and the association gate's width beyond its slack.
+    fn uncertainty_m(&self, i: usize) -> f32 {
+        let t = &self.config.teammate_avoidance;
+        let Some(them) = self.teammate_sigma(i) else {
+            return t.inflation_cap_m;
+        };
+        let rel = fastmath::sqrt(self.sigma_me * self.sigma_me + them * them);
+        (t.sigma_k * rel).min(t.inflation_cap_m)
+    }
+
+    /// How far from the obstacles' surfaces a touch may be and still be of one of them, metres.
+    pub(super) fn teammate_reach_slack(&self) -> f32 {
+        let t = &self.config.teammate_avoidance;
+        t.association_slack_m + t.inflation_cap_m
+    }
+
     /// A target inside an obstacle's safety circle cannot be reached: the limit cycle would carry
     /// the robot round a teammate without end, ever farther from the formation, and a static
     /// obstacle would stop it for good. Before a formation has converged, or where it passes
@@ -32,7 +110,7 @@ impl<const N: usize> Controller<N> {
                 // circle draws the straight path into the obstacle's cycle, and a robot carried
                 // round a wall's cycle would carry the formation with it (position feedback).
                 let comfort = match o.source() {
-                    crate::avoidance::ObstacleSource::Teammate(_) => 0.0,
+                    ObstacleSource::Teammate(_) => 0.0,
                     _ => STATIC_COMFORT_M,
                 };
                 let safety =
@@ -52,29 +130,114 @@ impl<const N: usize> Controller<N> {
         Pose::new(goal.x, goal.y, target.theta)
     }
 
-    /// Masks the scan's returns that are teammates (by their heartbeats): a teammate is avoided
-    /// as a moving obstacle by its broadcast velocity, and must not narrow a passage.
-    pub(super) fn mask_teammates(
+    /// A new scan: its obstacles (every return covered), tracked for their velocities, its
+    /// circles attributed to teammates where they match one, and the beam mask of the attributed
+    /// ones for the passage detector (see the module documentation).
+    pub(super) fn perceive_scan(
         &mut self,
+        now: Instant,
         scan: &RangeScan,
         pose: Pose,
         live: &[mission::LiveTeammate],
     ) {
+        self.last_scan_at = Some(now);
+        self.scan_obstacles.clear();
         self.scan_mask.clear();
-        if live.is_empty() {
+        let _ = crate::avoidance::perception::extract_obstacles(
+            scan,
+            pose,
+            &self.config.extract,
+            &mut self.scan_obstacles,
+        );
+        let tracks = self.tracker.update(now, &mut self.scan_obstacles);
+        self.attribute(now, pose.position(), scan.angle_increment, live);
+        // An attributed circle becomes its teammate's disc (in `build_obstacles`).
+        let tracker = &self.tracker;
+        let attributed = |k: Option<u8>| {
+            k.and_then(|k| tracker.tracks().get(k as usize))
+                .filter(|t| t.last_seen == now)
+                .and_then(|t| t.teammate)
+        };
+        let mut i = 0;
+        self.scan_obstacles.retain(|_| {
+            let keep = attributed(tracks.get(i).copied().flatten()).is_none();
+            i += 1;
+            keep
+        });
+        self.mask_attributed(now, scan, pose);
+    }
+
+    /// Association (see the module documentation): for each live teammate, the best-fitting
+    /// circle of this scan, if any fits; a cluster attributed before keeps its teammate only while
+    /// it still fits.
+    fn attribute(
+        &mut self,
+        now: Instant,
+        me: Vec2,
+        angle_increment: f32,
+        live: &[mission::LiveTeammate],
+    ) {
+        let inflate = self.config.extract.inflate;
+        let t = self.config.teammate_avoidance;
+        // Scan tracks lose an identity this scan does not confirm (camera tracks keep theirs).
+        for tr in self.tracker.tracks_mut() {
+            if tr.last_seen == now && now - tr.identified_at > t.seen_memory {
+                tr.teammate = None;
+            }
+        }
+        for &(id, believed, _) in live {
+            let i = id.index();
+            let Some((hb, _)) = self.teammates.get(i).and_then(|m| m.heartbeat) else {
+                continue;
+            };
+            let radius = self.teammate_radius(&hb);
+            let gate = self.uncertainty_m(i) + t.association_slack_m;
+            let mut best: Option<(usize, f32)> = None;
+            for (k, tr) in self.tracker.tracks().iter().enumerate() {
+                if tr.last_seen != now || tr.teammate.is_some_and(|other| other != id) {
+                    continue;
+                }
+                let d = (tr.measured - believed).norm();
+                let range = (tr.measured - me).norm();
+                let size_tol = t.size_tolerance_m.max(2.0 * range * angle_increment);
+                let size_ok = (tr.radius - inflate - radius).abs() <= size_tol;
+                if d <= gate && size_ok && best.is_none_or(|(_, b)| d < b) {
+                    best = Some((k, d));
+                }
+            }
+            if let Some(tr) = best.and_then(|(k, _)| self.tracker.tracks_mut().get_mut(k)) {
+                tr.teammate = Some(id);
+                tr.identified_at = now;
+            }
+        }
+    }
+
+    /// The beams of this scan's attributed clusters, for the passage detector; never a return
+    /// within the stopping distance plus the safety margin.
+    fn mask_attributed(&mut self, now: Instant, scan: &RangeScan, pose: Pose) {
+        let speed = self.velocity.norm();
+        let near = self.config.radius_m
+            + self.config.avoider.safety_margin
+            + speed * speed / (2.0 * self.config.avoider.arrive_decel);
+        let tol = self.config.teammate_avoidance.size_tolerance_m;
+        let mut discs: heapless::Vec<(Vec2, f32), { crate::config::MAX_TRACKS }> =
+            heapless::Vec::new();
+        for tr in self.tracker.tracks() {
+            if tr.last_seen == now && tr.teammate.is_some() {
+                let _ = discs.push((tr.measured, tr.radius + tol));
+            }
+        }
+        if discs.is_empty() {
             return;
         }
-        let max = scan.max_range;
-        // A teammate's position is a fraction of a second old: allow for that.
-        let reach = self.config.teammate_radius_m[0].max(self.config.teammate_radius_m[1]) + 0.3;
         let (mut s, mut c) = crate::avoidance::sin_cos(pose.theta + scan.angle_min);
         let (ds, dc) = crate::avoidance::sin_cos(scan.angle_increment);
         for (k, &r) in scan.ranges.iter().enumerate() {
-            if r.is_finite() && r < max {
+            if r.is_finite() && r < scan.max_range && r > near {
                 let hit = pose.position() + Vec2::new(c, s) * r;
-                if live
+                if discs
                     .iter()
-                    .any(|t| (t.1 - hit).norm_squared() < reach * reach)
+                    .any(|&(centre, reach)| (centre - hit).norm_squared() <= reach * reach)
                 {
                     self.scan_mask.insert(k);
                 }
@@ -84,9 +247,27 @@ impl<const N: usize> Controller<N> {
         }
     }
 
-    /// The obstacles of this step: the map's, the scan's, and every live teammate from its
-    /// latest heartbeat. The owner of the slot holds still (every robot knows the schedule), so
-    /// its heartbeat's velocity is not carried forward: it has stopped where it was.
+    /// A camera frame: every teammate whose marker gives a range and a bearing is placed where
+    /// it is relative to this robot (see the module documentation).
+    pub(super) fn see_teammates(&mut self, now: Instant, pose: Pose, sightings: &[Sighting]) {
+        for s in sightings {
+            let (SightingTarget::Robot(id), Some(bearing)) = (s.target, s.bearing_rad) else {
+                continue;
+            };
+            if !s.is_valid() || id == self.link.sender() || id.index() >= MAX_ROBOTS {
+                continue;
+            }
+            let (sin, cos) = crate::avoidance::sin_cos(pose.theta + bearing);
+            let at = pose.position() + Vec2::new(cos, sin) * s.range_m;
+            let r = self.teammate_radius_of(id);
+            self.tracker.observe_identified(now, id, at, r);
+        }
+    }
+
+    /// The obstacles of this step: the map's, the scan's, the touched places, and every
+    /// teammate, sensed or heard (see the module documentation). The owner of the slot holds
+    /// still (every robot knows the schedule), so its heartbeat's velocity is not carried
+    /// forward: it has stopped where it was.
     pub(super) fn build_obstacles(&mut self, now: Instant, me: Vec2, owner: Option<RobotId>) {
         self.obstacles.clear();
         for o in self
@@ -97,21 +278,60 @@ impl<const N: usize> Controller<N> {
         {
             let _ = self.obstacles.push_nearest(*o, me);
         }
+        let touched: heapless::Vec<Obstacle, 4> = self.touch_obstacles(now).collect();
+        for o in touched {
+            let _ = self.obstacles.push_nearest(o, me);
+        }
         let own = self.link.sender();
+        let memory = self.config.teammate_avoidance.seen_memory;
+        let mut placed = [false; MAX_ROBOTS];
+        let params = *self.tracker.params();
+        for tr in self.tracker.tracks() {
+            let Some(id) = tr.teammate else { continue };
+            if id == own || now - tr.identified_at > memory || now - tr.last_seen > memory {
+                continue;
+            }
+            let heartbeat = self
+                .teammates
+                .get(id.index())
+                .and_then(|t| t.heartbeat)
+                .filter(|(_, at)| now - *at <= self.config.heartbeat_max_age);
+            let velocity = match heartbeat {
+                _ if owner == Some(id) => Vec2::zeros(),
+                Some((hb, _)) => Vec2::new(hb.vx.m_s(), hb.vy.m_s()),
+                None => tr.velocity_for(&params),
+            };
+            let radius = heartbeat
+                .map_or(tr.radius, |(hb, _)| self.teammate_radius(&hb))
+                .max(tr.radius);
+            let age = (now - tr.last_seen).secs_f32().clamp(0.0, 1.0);
+            let centre = tr.measured + velocity * age;
+            if let Ok(o) = Obstacle::circle(ObstacleSource::Teammate(id), centre, radius)
+                .and_then(|o| o.with_velocity(velocity))
+            {
+                let _ = self.obstacles.push_nearest(o, me);
+                if let Some(p) = placed.get_mut(id.index()) {
+                    *p = true;
+                }
+            }
+        }
         for (i, t) in self.teammates.iter().enumerate() {
             let Some((hb, at)) = t.heartbeat else {
                 continue;
             };
             let age = now - at;
-            if i == own.index() || age > self.config.heartbeat_max_age {
+            if i == own.index()
+                || age > self.config.heartbeat_max_age
+                || placed.get(i).copied().unwrap_or(true)
+            {
                 continue;
             }
             // A heartbeat overdue (heartbeats come every slot; frames were lost) says less and
             // less where the teammate is: its disc grows with the delay, by how far it could
-            // have strayed from its broadcast velocity.
+            // have strayed from its broadcast velocity; and by both robots' uncertainty.
             let overdue = (age.secs_f32() - self.config.protocol.slot_length.secs_f32()).max(0.0);
             let stray = (overdue * TEAMMATE_STRAY_M_S).min(TEAMMATE_STRAY_MAX_M);
-            let radius = self.config.teammate_radius_m[hb.body as usize] + stray;
+            let radius = self.teammate_radius(&hb) + stray + self.uncertainty_m(i);
             let id = RobotId(i as u8);
             let hb = if owner == Some(id) {
                 Heartbeat {

@@ -18,6 +18,13 @@ pub enum Demand {
         /// Desired heading, radians, world frame; `None`: face the direction of travel.
         heading: Option<f32>,
     },
+    /// Back away at this world-frame velocity (m/s) without turning round first: a wheeled body
+    /// drives backward where the velocity points behind it (its tail leading), a legged body
+    /// steps along it keeping its heading. What a robot does to leave a contact.
+    Retreat {
+        /// Desired velocity, world frame, m/s.
+        velocity: Vec2,
+    },
     /// Go to this pose and stop there.
     Pose(Pose),
     /// The formation protocol's own-slot behaviour: come to rest, decelerating within limits.
@@ -222,6 +229,16 @@ impl BodyController {
                     (0.0, 0.0)
                 }
             }
+            Demand::Retreat { velocity } => {
+                let along = h.dot(&velocity);
+                let across = h.x * velocity.y - h.y * velocity.x;
+                if along >= 0.0 {
+                    (along, g.heading * crate::fastmath::atan2(across, along))
+                } else {
+                    // Backward: turn the tail (−h) onto the velocity.
+                    (along, g.heading * crate::fastmath::atan2(-across, -along))
+                }
+            }
             Demand::Pose(target) => {
                 let e = target.position() - pose.position();
                 let dist = e.norm();
@@ -264,6 +281,7 @@ impl BodyController {
         let to_body = |u: Vec2| Vec2::new(cos * u.x + sin * u.y, -sin * u.x + cos * u.y);
         let (body_v, w_t) = match demand {
             Demand::HoldStill => (Vec2::zeros(), 0.0),
+            Demand::Retreat { velocity } => (to_body(velocity), 0.0),
             Demand::Velocity { velocity, heading } => {
                 let b = to_body(velocity);
                 let face = match heading {
@@ -341,6 +359,7 @@ fn demand_is_finite(d: &Demand) -> bool {
         Demand::Velocity { velocity, heading } => {
             velocity.x.is_finite() && velocity.y.is_finite() && heading.is_none_or(f32::is_finite)
         }
+        Demand::Retreat { velocity } => velocity.x.is_finite() && velocity.y.is_finite(),
         Demand::Pose(p) => p.is_finite(),
         Demand::HoldStill => true,
     }

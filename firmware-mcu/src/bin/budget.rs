@@ -314,8 +314,20 @@ fn perception(c: &Counter, j: &mut Json) -> bool {
     let (passage, _) = phase("passage", || {
         c.count(|| detect_narrow_passage(black_box(&scan), me, 0.0, 2.3, 4.0))
     });
+    // The scan tracker on the same obstacles, scan after scan (5 Hz): association and the α-β
+    // update of every circle, its tracks already live.
+    let mut tracker = firmware_core::avoidance::Tracker::new(Default::default());
+    let mut t = 0i64;
+    let _ = tracker.update(Instant::from_micros(t), &mut out);
+    let track = phase("track", || {
+        c.mean(8, || {
+            t += 200_000;
+            black_box(tracker.update(Instant::from_micros(t), black_box(&mut out)));
+        })
+    });
     j.uint("perception_extract_obstacles", extract as u64)
-        .uint("perception_narrow_passage", passage as u64);
+        .uint("perception_narrow_passage", passage as u64)
+        .uint("perception_track", track as u64);
     matches!(found, Ok(n) if n >= 3)
 }
 

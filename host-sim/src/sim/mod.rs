@@ -42,6 +42,19 @@ pub fn factor(alpha: f64, q: f64) -> f64 {
         .map_or(1.0, |k| k.value() as f64)
 }
 
+/// Bumper segments round a body: a touch reads as the bearing of the middle of the segment
+/// pressed (a Pioneer's two bumper rings have ten; eight cover the whole round).
+const BUMPER_SEGMENTS: f64 = 8.0;
+
+/// What a body's bumpers report for a touch in world direction `toward` (unit), heading `theta`.
+fn bumper_reading(toward: P2, theta: f64) -> firmware_core::sensors::Contact {
+    let bearing = crate::world::sensors::wrap(toward.y.atan2(toward.x) - theta);
+    let segment = std::f64::consts::TAU / BUMPER_SEGMENTS;
+    firmware_core::sensors::Contact {
+        bearing_rad: ((bearing / segment).round() * segment) as f32,
+    }
+}
+
 /// A pending or running step of the formation sequence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
@@ -279,6 +292,13 @@ impl Simulation {
         let teams: Vec<usize> = setups.iter().map(|s| s.team).collect();
         for setup in &setups {
             let members = teams.iter().filter(|&&t| t == setup.team).count();
+            // Each body class's largest radius in the team: what the robots assume of a teammate
+            // of that class (the heartbeat carries only the class until frame v2).
+            let mut teammate_radius_m = [0.0f32; 2];
+            for o in setups.iter().filter(|o| o.team == setup.team) {
+                let k = usize::from(o.body.kind != crate::world::body::BodyKind::Wheeled);
+                teammate_radius_m[k] = teammate_radius_m[k].max(o.body.radius as f32);
+            }
             let team = TeamSetup {
                 members,
                 epsilon: scenario.protocol.epsilon,
@@ -290,6 +310,7 @@ impl Simulation {
                 bounds,
                 passage,
                 seed,
+                teammate_radius_m,
             };
             let config = controller_config(setup, &team);
             let runner = AnyRunner::new(setup.particles, config)
@@ -416,6 +437,11 @@ impl Simulation {
             if !self.world.bodies[robot.index].alive {
                 continue;
             }
+            if let Some(toward) = self.world.pressed.get(robot.index).copied().flatten() {
+                let b = &self.world.bodies[robot.index];
+                let contact = bumper_reading(toward, b.theta);
+                with_runner!(&mut robot.runner, r => r.drive.contact = Some(contact));
+            }
             let measured = measure_odometry(&robot.senses.odometry, *inc, &mut robot.noise[0]);
             with_runner!(&mut robot.runner, r => r.odometer.accumulate(measured));
         }
@@ -489,6 +515,18 @@ impl Simulation {
                 (e.passage_cleared, "last through the passage"),
                 (lost, "lost: stops and looks round"),
                 (found, "found itself again"),
+                (e.stalled, "stalled: no progress, escaping"),
+                (
+                    e.unreachable && e.goal_blocked,
+                    "target inside an obstacle: holds still until it moves",
+                ),
+                (
+                    e.unreachable && !e.goal_blocked,
+                    "target unreachable (escapes ran out): holds still until it moves",
+                ),
+                (e.repeated_contact, "touched the same body again"),
+                (e.pinned, "pinned: stops pushing"),
+                (e.blind, "blind (no laser, no radio): stops"),
             ] {
                 if happened {
                     self.metrics

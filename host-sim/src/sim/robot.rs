@@ -189,6 +189,9 @@ pub struct TeamSetup {
     pub passage: Option<PassagePolicy>,
     /// Scenario seed.
     pub seed: u64,
+    /// The team's largest radius of each body class (wheeled, legged), metres; 0 where the team
+    /// has none of that class.
+    pub teammate_radius_m: [f32; 2],
 }
 
 /// The firmware's view of a body: limits no greater than what the world lets it do.
@@ -266,6 +269,11 @@ pub fn controller_config(robot: &RobotSetup, team: &TeamSetup) -> ControllerConf
     }
     cfg.map = map;
     cfg.avoider.cruise_speed = (robot.body.max_speed * 0.9) as f32;
+    for (mine, team) in cfg.teammate_radius_m.iter_mut().zip(team.teammate_radius_m) {
+        if team > 0.0 {
+            *mine = team;
+        }
+    }
     for o in team
         .obstacles
         .iter()

@@ -68,6 +68,21 @@ pub enum Obstacle {
 }
 
 impl Obstacle {
+    /// The point of the obstacle's surface nearest `p` (a circle's centre for `p` at it).
+    pub fn closest_point(&self, p: P2) -> P2 {
+        match *self {
+            Obstacle::Circle { centre, radius } => {
+                let d = p.dist(centre);
+                if d < 1e-12 {
+                    centre
+                } else {
+                    centre + (p - centre).scale(radius / d)
+                }
+            }
+            Obstacle::Wall { a, b } => closest_on_segment(a, b, p),
+        }
+    }
+
     /// Distance from `p` to the obstacle's surface (negative inside a circle).
     pub fn distance(&self, p: P2) -> f64 {
         match *self {

@@ -32,6 +32,9 @@ pub struct World {
     time: f64,
     /// The contacts that began in the last step: (body, body) or (body, `OBSTACLE` + k).
     pub new_contacts: Vec<(usize, usize)>,
+    /// For each body, the direction (world frame, unit) toward what it pressed against in the
+    /// last step, if anything: what its bumpers feel.
+    pub pressed: Vec<Option<P2>>,
     grid: Grid,
     /// Landmarks bucketed like the robots (they never move).
     landmark_grid: Grid,
@@ -56,6 +59,7 @@ impl World {
             contacts: std::collections::HashMap::new(),
             time: 0.0,
             new_contacts: Vec::new(),
+            pressed: Vec::new(),
             grid: Grid::new(4.0),
             landmark_grid: Grid::new(4.0),
             max_body_radius: 0.0,
@@ -97,6 +101,8 @@ impl World {
                     .map(|b| b.spec.max_speed)
                     .fold(0.0, f64::max);
         let mut touching: HashSet<(usize, usize)> = HashSet::new();
+        self.pressed.clear();
+        self.pressed.resize(self.bodies.len(), None);
         #[allow(clippy::needless_range_loop)] // each body reads the others' positions
         for i in 0..self.bodies.len() {
             if !self.bodies[i].alive {
@@ -108,14 +114,22 @@ impl World {
             let (p, theta) = self.bodies[i].after(inc);
             let r = self.bodies[i].spec.radius;
             let mut blocked = false;
+            let mut press = |toward: P2| {
+                let n = toward.norm();
+                if n > 1e-9 && self.pressed[i].is_none() {
+                    self.pressed[i] = Some(toward.scale(1.0 / n));
+                }
+            };
             for (k, o) in self.obstacles.iter().enumerate() {
                 if o.distance(p) < r {
                     touching.insert((i, OBSTACLE + k));
+                    press(o.closest_point(p) - p);
                     // Moving away from an obstacle one already touches is allowed.
                     blocked |= o.distance(p) < o.distance(self.bodies[i].position);
                 }
             }
             let me = self.bodies[i].position;
+            let mut pressed_by = Vec::new();
             let mut near = Vec::new();
             self.grid.near(me, reach, |j| near.push(j));
             for j in near {
@@ -126,7 +140,16 @@ impl World {
                 let gap = p.dist(other.position) - r - other.spec.radius;
                 if gap < 0.0 {
                     touching.insert((i.min(j), i.max(j)));
+                    press(other.position - p);
+                    pressed_by.push((j, p - other.position));
                     blocked |= p.dist(other.position) < me.dist(other.position);
+                }
+            }
+            // The body pressed against feels it too.
+            for (j, toward) in pressed_by {
+                let n = toward.norm();
+                if n > 1e-9 && self.pressed[j].is_none() {
+                    self.pressed[j] = Some(toward.scale(1.0 / n));
                 }
             }
             let body = &mut self.bodies[i];

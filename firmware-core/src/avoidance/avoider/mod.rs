@@ -71,10 +71,30 @@
 //!    keeps the margin where the body lags the field, and makes the robot stop rather than press
 //!    on where fields disagree. It is a safety filter on top of the paper's method, not part of
 //!    it.
-//! 8. **Stuck.** The avoider tracks the best distance to the goal; no improvement by
-//!    `progress_min` within `stuck_window` latches [`StuckReason::NoProgress`] until the goal moves
-//!    (by more than `goal_change`) or [`Avoider::reset`]. So a robot either arrives or says it is
-//!    stuck: there is no silent local minimum.
+//! 8. **Stalls and escapes.** The avoider tracks the best distance to the goal. No improvement
+//!    by `progress_min` within `stuck_window` is a *stall* ([`Avoider::stalls`] counts them; the
+//!    Controller reports each). The robot then escapes by the next rung of a fixed ladder, and
+//!    the watch starts again:
+//!    1. it reverses its sense of rotation round every cluster without a teammate (the other way
+//!       round), and *yields* for `escape_time` to any engaged teammate with priority (a lower
+//!       radio id: [`Avoider::set_id`]): it holds still while that one passes;
+//!    2. it backs off, for `escape_time`, straight away from the obstacle it is deepest in (through
+//!       the braking barrier), then goes on in its original senses;
+//!    3. both: backs off, then goes on in the reversed senses.
+//!
+//!    A stall beyond the last rung latches [`StuckReason::NoProgress`] until the goal moves (by
+//!    more than `goal_change`) or [`Avoider::reset`]; a goal inside a static obstacle's safety
+//!    circle is [`StuckReason::GoalBlocked`] at once. Neither is retried until the goal moves.
+//!
+//!    **Why this cannot cycle forever.** For one goal, the best distance b only falls, and each
+//!    fall that resets the ladder is by at least `progress_min`, so there are at most
+//!    ⌈b₀ / progress_min⌉ of them; between two, at most [`ESCAPE_RUNGS`] stalls, each of which
+//!    moves the ladder up one rung. So a robot makes at most (⌈b₀ / progress_min⌉ + 1) ·
+//!    [`ESCAPE_RUNGS`] escapes toward one goal before it arrives or says it is stuck. Between
+//!    teammates, yielding follows a strict total order (the radio ids): a robot yields only to a
+//!    lower id, so among robots blocking each other the one with the lowest id never waits for
+//!    any of them (no cycle of waiting, as with ordered locks), and the road rule of rule 4 keeps
+//!    their senses compatible whatever each chose (both round each other counter-clockwise).
 
 mod brake;
 mod field;
@@ -95,6 +115,10 @@ use crate::geometry::{Pose, Vec2};
 use crate::inplace::init_fields;
 use crate::time::Instant;
 use core::mem::MaybeUninit;
+use protocol::RobotId;
+
+/// Rungs of the escape ladder (rule 8): reverse and yield, back off, both.
+pub const ESCAPE_RUNGS: u8 = 3;
 use path::PathTest;
 use senses::{core_distance2, find, union};
 
@@ -183,6 +207,13 @@ pub struct Avoider {
     best_distance: f32,
     best_at: Instant,
     stuck: bool,
+    /// Stalls so far (rule 8), never reset.
+    stalls: u32,
+    /// The rung of the escape ladder in force (0: none), and since when.
+    rung: u8,
+    rung_since: Instant,
+    /// This robot's radio id: teammates with a lower one have priority (rule 8).
+    id: RobotId,
     /// When `steer` was last called: the control period, for the braking barrier.
     last_call: Option<Instant>,
     /// sin(`leave_angle`), computed once.
@@ -216,6 +247,10 @@ impl Avoider {
             best_distance = f32::INFINITY;
             best_at = Instant::ZERO;
             stuck = false;
+            stalls = 0;
+            rung = 0;
+            rung_since = Instant::ZERO;
+            id = RobotId::UNASSIGNED;
             last_call = None;
             sin_leave = sin_cos(params.leave_angle).0;
         }))
@@ -232,7 +267,53 @@ impl Avoider {
         self.goal_ref = None;
         self.best_distance = f32::INFINITY;
         self.stuck = false;
+        self.rung = 0;
         self.last_call = None;
+    }
+
+    /// Rule 8, while an escape's `escape_time` runs: on rung 1 the robot yields (holds still) to
+    /// an engaged teammate of higher priority, if any; on rungs 2 and 3 it backs off straight away
+    /// from the obstacle it is deepest in. `None`: no escape behaviour applies.
+    fn escape(&self, work: &[Work], obs: &[super::Obstacle], p: Vec2) -> Option<Steer> {
+        let prm = &self.params;
+        if self.rung == 1 {
+            let (w, o) = work.iter().zip(obs).find(|(w, o)| {
+                w.engaged && matches!(o.source(), ObstacleSource::Teammate(t) if t.0 < self.id.0)
+            })?;
+            return Some(Steer::Avoiding {
+                velocity: Vec2::zeros(),
+                governing: o.source(),
+                rotation: w.rotation.unwrap_or(Rotation::CounterClockwise),
+            });
+        }
+        let (w, o) = work
+            .iter()
+            .zip(obs)
+            .filter(|(w, _)| w.in_range && w.d > 1e-6)
+            .min_by(|a, b| (a.0.d - a.0.safety).total_cmp(&(b.0.d - b.0.safety)))?;
+        let away = (p - w.q) / w.d;
+        Some(Steer::Avoiding {
+            velocity: away * prm.min_speed.max(0.5 * prm.cruise_speed),
+            governing: o.source(),
+            rotation: w.rotation.unwrap_or(Rotation::CounterClockwise),
+        })
+    }
+
+    /// Stalls so far (rule 8): no progress for `stuck_window`, each followed by an escape. Never
+    /// reset, so a caller reports each once by comparing.
+    pub fn stalls(&self) -> u32 {
+        self.stalls
+    }
+
+    /// The rung of the escape ladder in force (0: none; see rule 8).
+    pub fn escape_rung(&self) -> u8 {
+        self.rung
+    }
+
+    /// This robot's radio id, for the priority among teammates (rule 8): it yields only to lower
+    /// ids. [`RobotId::UNASSIGNED`] (the default) yields to every teammate.
+    pub fn set_id(&mut self, id: RobotId) {
+        self.id = id;
     }
 
     /// The sense of rotation currently remembered for an obstacle with a stable identity.
@@ -293,23 +374,37 @@ impl Avoider {
             self.best_distance = dist;
             self.best_at = now;
             self.stuck = false;
+            self.rung = 0;
         }
         if dist < self.best_distance - prm.progress_min {
             self.best_distance = dist;
             self.best_at = now;
+            self.rung = 0;
         }
         if dist <= prm.goal_tolerance {
             self.best_distance = dist;
             self.best_at = now;
+            self.rung = 0;
             self.release_all();
             return Steer::Arrived;
         }
-        if now - self.best_at > prm.stuck_window {
-            self.stuck = true;
+        if !self.stuck && now - self.best_at > prm.stuck_window {
+            self.stalls = self.stalls.saturating_add(1);
+            self.best_at = now;
+            if self.rung >= ESCAPE_RUNGS {
+                self.stuck = true;
+            } else {
+                self.rung += 1;
+                self.rung_since = now;
+                // Every rung turns the senses round: reversed on rungs 1 and 3, back to the
+                // original ones on rung 2.
+                self.reverse_static_senses();
+            }
         }
         if self.stuck {
             return Steer::Stuck(StuckReason::NoProgress);
         }
+        let escaping = self.rung > 0 && now - self.rung_since <= prm.escape_time;
 
         let goal_dir = to_goal / dist;
         let free_speed = prm
@@ -475,6 +570,9 @@ impl Avoider {
             (desired, gov) = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
         }
 
+        if escaping && let Some(escape) = self.escape(work, obs, p) {
+            desired = escape;
+        }
         self.remember(work, obs, now, gov);
         let desired = self.brake(
             desired, work, obs, p, pose.theta, period, goal_dir, free_speed,

@@ -57,6 +57,8 @@ pub struct AvoiderParams {
     pub brake_buffer: f32,
     /// How long the sense chosen for an obstacle is remembered after it was last engaged.
     pub sense_memory: Duration,
+    /// How long an escape's yielding or backing off lasts (rule 8).
+    pub escape_time: Duration,
 }
 
 impl Default for AvoiderParams {
@@ -82,6 +84,7 @@ impl Default for AvoiderParams {
             goal_change: 0.5,
             brake_buffer: 0.02,
             sense_memory: Duration::from_secs(5),
+            escape_time: Duration::from_secs(3),
         }
     }
 }
@@ -130,6 +133,11 @@ impl AvoiderParams {
         positive(self.progress_min, 1.0e3, "progress_min")?;
         non_negative(self.goal_change, 1.0e3, "goal_change")?;
         non_negative(self.brake_buffer, 10.0, "brake_buffer")?;
+        if self.escape_time.micros() < 0 || self.escape_time > self.stuck_window {
+            return Err(ParamsError {
+                field: "escape_time",
+            });
+        }
         if self.sense_memory.micros() < 0 {
             return Err(ParamsError {
                 field: "sense_memory",

@@ -13,6 +13,16 @@ use crate::time::Instant;
 use core::f32::consts::FRAC_PI_2;
 
 impl Avoider {
+    /// Rule 8: turns round the remembered sense of every obstacle that is not a teammate (the road
+    /// rule keeps teammates' clusters counter-clockwise whatever is remembered).
+    pub(super) fn reverse_static_senses(&mut self) {
+        for r in self.records.iter_mut() {
+            if !matches!(r.source, ObstacleSource::Teammate(_)) {
+                r.rotation = r.rotation.reversed();
+            }
+        }
+    }
+
     /// Marks every remembered obstacle as no longer engaged.
     pub(super) fn release_all(&mut self) {
         for r in self.records.iter_mut() {
@@ -112,6 +122,10 @@ impl Avoider {
             let rotation = match given {
                 _ if road_rule => Rotation::CounterClockwise,
                 Some(r) => r,
+                // On rungs 1 and 3 of the escape ladder (rule 8) fresh choices are reversed too.
+                None if self.rung % 2 == 1 => self
+                    .choose_rotation(work, obs, p, motion, cluster)
+                    .reversed(),
                 None => self.choose_rotation(work, obs, p, motion, cluster),
             };
             for w in work.iter_mut().filter(|w| w.cluster == cluster) {

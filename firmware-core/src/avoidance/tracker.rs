@@ -1,0 +1,400 @@
+//! The scan tracker: the small objects segmented from successive laser scans, followed from scan
+//! to scan in a fixed-capacity table ([`MAX_TRACKS`]), each with a velocity for eq. 5's
+//! time-variable radius, and optionally the teammate it was attributed to.
+//!
+//! # What it does with a scan
+//! The scan's circles ([`super::perception::extract_obstacles`] turns every cluster no wider than
+//! a body into one) are the measurements. Each is matched to the nearest live track whose
+//! predicted position (its last position moved on by its velocity) lies within the gate
+//! `max_speed · Δt + gate_m` (how far the fastest object followed could have gone since the track
+//! was last seen, plus the jitter of a fitted centre); each track takes at most one measurement.
+//! A matched track is updated by an α-β filter: with the residual e = z − ẑ,
+//! p ← ẑ + α e, v ← v + (β / Δt) e, where β = α² / (2 − α) (Benedict and Bordner's choice for a
+//! constant-velocity target: the least noise for a given lag). An unmatched measurement starts a
+//! track (at rest), in a free slot or in place of the track seen longest ago; a track not seen for
+//! `max_coast` is dropped.
+//!
+//! A track's velocity is used once it has been matched `confirm_hits` times (before that it is
+//! zero: one or two fits say nothing of motion) and only above `still_speed`, the speed at which a
+//! fitted centre of a static post wanders as the robot's view of it changes: below it the object
+//! is taken as static. The velocity is capped at `max_speed`.
+//!
+//! Positions are in the world frame of the robot's own estimate: a robot whose estimate jumps sees
+//! static objects jump too, which the gate and `still_speed` absorb for the small corrections of a
+//! localized robot.
+//!
+//! # Identity
+//! Scan clusters have none; the Controller attributes a track to a teammate when the cluster
+//! matches that teammate's believed position and body ([`Track::teammate`]). A camera sighting of a
+//! teammate's marker places it directly ([`Tracker::observe_identified`]): such a track carries the
+//! teammate's id from the start.
+
+use super::geom::{MAX_COORD_M, MAX_SIZE_M, norm, norm2, vec_within};
+use super::obstacle::{ObstacleSource, Obstacles, Shape};
+use crate::config::MAX_TRACKS;
+use crate::geometry::Vec2;
+use crate::time::{Duration, Instant};
+use protocol::RobotId;
+
+/// Parameters of the [`Tracker`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackerParams {
+    /// The fastest object followed, m/s: the gate grows by this times the time since a track was
+    /// last seen, and velocities are capped at it.
+    pub max_speed: f32,
+    /// The gate beyond the object's own motion, metres: the jitter of a fitted centre and of the
+    /// robot's own estimate between two scans.
+    pub gate_m: f32,
+    /// α of the α-β filter, in (0, 1] (β = α² / (2 − α)).
+    pub alpha: f32,
+    /// Matches before a track's velocity is used.
+    pub confirm_hits: u8,
+    /// Speeds below this are read as still, m/s.
+    pub still_speed: f32,
+    /// A track not seen for this long is dropped.
+    pub max_coast: Duration,
+}
+
+impl Default for TrackerParams {
+    fn default() -> Self {
+        Self {
+            max_speed: 1.5,
+            gate_m: 0.15,
+            alpha: 0.5,
+            confirm_hits: 3,
+            still_speed: 0.08,
+            max_coast: Duration::from_millis(600),
+        }
+    }
+}
+
+impl TrackerParams {
+    /// Whether every parameter is finite and in its range.
+    pub fn is_valid(&self) -> bool {
+        let positive = |v: f32, max: f32| v.is_finite() && v > 0.0 && v <= max;
+        positive(self.max_speed, super::geom::MAX_SPEED_M_S)
+            && positive(self.gate_m, 10.0)
+            && positive(self.alpha, 1.0)
+            && self.still_speed.is_finite()
+            && (0.0..=self.max_speed).contains(&self.still_speed)
+            && self.max_coast.micros() > 0
+    }
+
+    fn beta(&self) -> f32 {
+        self.alpha * self.alpha / (2.0 - self.alpha)
+    }
+}
+
+/// One object followed from scan to scan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Track {
+    /// Filtered position, world frame (of the robot's estimate), metres.
+    pub position: Vec2,
+    /// Filtered velocity, m/s (see [`Track::velocity_for`]).
+    velocity: Vec2,
+    /// The last measured centre, metres.
+    pub measured: Vec2,
+    /// The last measured radius, metres.
+    pub radius: f32,
+    /// When last matched.
+    pub last_seen: Instant,
+    /// Matches so far (saturating).
+    pub hits: u8,
+    /// The teammate this object is, if attributed.
+    pub teammate: Option<RobotId>,
+    /// When that identity was last confirmed (by association, a sighting or a touch).
+    pub identified_at: Instant,
+}
+
+impl Track {
+    /// The velocity the avoider uses: the filtered one once confirmed and above the still speed,
+    /// else zero.
+    pub fn velocity_for(&self, params: &TrackerParams) -> Vec2 {
+        let speed2 = norm2(self.velocity);
+        if self.hits < params.confirm_hits || speed2 < params.still_speed * params.still_speed {
+            return Vec2::zeros();
+        }
+        self.velocity
+    }
+
+    fn predicted(&self, now: Instant, params: &TrackerParams) -> Vec2 {
+        let dt = (now - self.last_seen).secs_f32().clamp(0.0, 1.0);
+        self.position + self.velocity_for(params) * dt
+    }
+}
+
+/// The table of tracks (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    params: TrackerParams,
+    tracks: heapless::Vec<Track, MAX_TRACKS>,
+}
+
+impl Tracker {
+    /// An empty tracker; invalid parameters are replaced by the defaults.
+    pub fn new(params: TrackerParams) -> Self {
+        Self {
+            params: if params.is_valid() {
+                params
+            } else {
+                TrackerParams::default()
+            },
+            tracks: heapless::Vec::new(),
+        }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &TrackerParams {
+        &self.params
+    }
+
+    /// The live tracks.
+    pub fn tracks(&self) -> &[Track] {
+        &self.tracks
+    }
+
+    /// The live tracks, for attribution.
+    pub fn tracks_mut(&mut self) -> &mut [Track] {
+        &mut self.tracks
+    }
+
+    /// Forgets every track.
+    pub fn clear(&mut self) {
+        self.tracks.clear();
+    }
+
+    /// Follows the scan's circles (obstacles of source [`ObstacleSource::Scan`] in `scan`) at
+    /// `now`, and gives each its track's velocity. Segments (walls) are not tracked: they stay
+    /// static. Returns, for each obstacle of `scan`, the index of its track (for circles that got
+    /// one).
+    pub fn update(
+        &mut self,
+        now: Instant,
+        scan: &mut Obstacles,
+    ) -> heapless::Vec<Option<u8>, { crate::config::MAX_OBSTACLES }> {
+        let params = self.params;
+        self.tracks
+            .retain(|t: &Track| now - t.last_seen <= params.max_coast && now >= t.last_seen);
+        let mut taken = [false; MAX_TRACKS];
+        let mut out: heapless::Vec<Option<u8>, { crate::config::MAX_OBSTACLES }> =
+            heapless::Vec::new();
+        for o in scan.as_mut_slice() {
+            let (centre, radius) = match o.shape() {
+                Shape::Circle { centre, radius } if o.source() == ObstacleSource::Scan => {
+                    (centre, radius)
+                }
+                _ => {
+                    let _ = out.push(None);
+                    continue;
+                }
+            };
+            let k = self.observe(now, centre, radius, &mut taken);
+            if let Some(t) = k.and_then(|k| self.tracks.get(k))
+                && let Ok(moving) = o.with_velocity(t.velocity_for(&params))
+            {
+                *o = moving;
+            }
+            let _ = out.push(k.map(|k| k as u8));
+        }
+        out
+    }
+
+    /// A teammate seen directly (a camera sighting of its marker, at `position` in the world frame
+    /// of this robot's estimate): its track is updated, or the nearest unattributed track within
+    /// the gate is taken for it, or a new one is started.
+    pub fn observe_identified(&mut self, now: Instant, id: RobotId, position: Vec2, radius: f32) {
+        if !(vec_within(position, MAX_COORD_M) && radius.is_finite() && radius > 0.0) {
+            return;
+        }
+        let mut taken = [false; MAX_TRACKS];
+        // Tracks already of another teammate are not candidates.
+        for (t, slot) in self.tracks.iter().zip(taken.iter_mut()) {
+            *slot = t.teammate.is_some_and(|other| other != id);
+        }
+        let own = self.tracks.iter().position(|t| t.teammate == Some(id));
+        let k = match own {
+            Some(k) => {
+                self.correct(k, now, position, radius);
+                Some(k)
+            }
+            None => self.observe(now, position, radius, &mut taken),
+        };
+        if let Some(t) = k.and_then(|k| self.tracks.get_mut(k)) {
+            t.teammate = Some(id);
+            t.identified_at = now;
+        }
+    }
+
+    /// Matches one measurement to a track not yet `taken` (or starts one); returns its index.
+    fn observe(
+        &mut self,
+        now: Instant,
+        z: Vec2,
+        radius: f32,
+        taken: &mut [bool; MAX_TRACKS],
+    ) -> Option<usize> {
+        if !(vec_within(z, MAX_COORD_M) && radius.is_finite() && radius <= MAX_SIZE_M) {
+            return None;
+        }
+        let params = self.params;
+        let mut best: Option<(usize, f32)> = None;
+        for (k, t) in self.tracks.iter().enumerate() {
+            if taken.get(k).copied().unwrap_or(true) {
+                continue;
+            }
+            let dt = (now - t.last_seen).secs_f32().clamp(0.0, 1.0);
+            let gate = params.max_speed * dt + params.gate_m;
+            let d2 = norm2(z - t.predicted(now, &params));
+            if d2 <= gate * gate && best.is_none_or(|(_, b)| d2 < b) {
+                best = Some((k, d2));
+            }
+        }
+        let k = match best {
+            Some((k, _)) => {
+                self.correct(k, now, z, radius);
+                k
+            }
+            None => {
+                let fresh = Track {
+                    position: z,
+                    velocity: Vec2::zeros(),
+                    measured: z,
+                    radius,
+                    last_seen: now,
+                    hits: 1,
+                    teammate: None,
+                    identified_at: Instant::ZERO,
+                };
+                if self.tracks.push(fresh).is_ok() {
+                    self.tracks.len() - 1
+                } else {
+                    // Full: the track seen longest ago (not one matched this scan) gives way.
+                    let stalest = self
+                        .tracks
+                        .iter()
+                        .enumerate()
+                        .filter(|(k, _)| !taken.get(*k).copied().unwrap_or(true))
+                        .min_by_key(|(_, t)| t.last_seen)
+                        .map(|(k, _)| k)?;
+                    *self.tracks.get_mut(stalest)? = fresh;
+                    stalest
+                }
+            }
+        };
+        if let Some(slot) = taken.get_mut(k) {
+            *slot = true;
+        }
+        Some(k)
+    }
+
+    /// The α-β correction of track `k` by measurement `z`.
+    fn correct(&mut self, k: usize, now: Instant, z: Vec2, radius: f32) {
+        let params = self.params;
+        let Some(t) = self.tracks.get_mut(k) else {
+            return;
+        };
+        let dt = (now - t.last_seen).secs_f32();
+        if dt <= 1e-3 {
+            // The same instant (a second sensor): take the measurement.
+            t.measured = z;
+            t.radius = radius;
+            return;
+        }
+        let dt = dt.min(1.0);
+        let predicted = t.position + t.velocity * dt;
+        let e = z - predicted;
+        t.position = predicted + e * params.alpha;
+        let mut v = t.velocity + e * (params.beta() / dt);
+        let speed = norm(v);
+        if speed > params.max_speed {
+            v *= params.max_speed / speed;
+        }
+        t.velocity = v;
+        t.measured = z;
+        t.radius = radius;
+        t.last_seen = now;
+        t.hits = t.hits.saturating_add(1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::avoidance::Obstacle;
+
+    fn scan_of(circles: &[(Vec2, f32)]) -> Obstacles {
+        let mut o = Obstacles::new();
+        for &(c, r) in circles {
+            o.push(Obstacle::circle(ObstacleSource::Scan, c, r).unwrap())
+                .unwrap();
+        }
+        o
+    }
+
+    #[test]
+    fn a_mover_gets_its_velocity_and_a_post_none() {
+        let mut tr = Tracker::new(TrackerParams::default());
+        let v = Vec2::new(0.4, -0.2);
+        for k in 0..15 {
+            let t = Instant::from_micros(k * 200_000);
+            let mover = Vec2::new(1.0, 2.0) + v * (k as f32 * 0.2);
+            // The post's fitted centre jitters by a centimetre.
+            let jitter = if k % 2 == 0 { 0.01 } else { -0.01 };
+            let mut s = scan_of(&[(mover, 0.2), (Vec2::new(-2.0, 0.5 + jitter), 0.3)]);
+            tr.update(t, &mut s);
+            if k >= 8 {
+                let got = s.as_slice()[0].velocity();
+                assert!((got - v).norm() < 0.05, "step {k}: {got:?}");
+                assert_eq!(s.as_slice()[1].velocity(), Vec2::zeros());
+            }
+        }
+        assert_eq!(tr.tracks().len(), 2);
+    }
+
+    #[test]
+    fn unconfirmed_tracks_are_still_and_old_ones_dropped() {
+        let mut tr = Tracker::new(TrackerParams::default());
+        let mut s = scan_of(&[(Vec2::new(0.0, 0.0), 0.2)]);
+        tr.update(Instant::ZERO, &mut s);
+        let mut s = scan_of(&[(Vec2::new(0.1, 0.0), 0.2)]);
+        tr.update(Instant::from_micros(200_000), &mut s);
+        assert_eq!(
+            s.as_slice()[0].velocity(),
+            Vec2::zeros(),
+            "two hits: not yet"
+        );
+        let mut empty = Obstacles::new();
+        tr.update(Instant::from_micros(2_000_000), &mut empty);
+        assert!(tr.tracks().is_empty());
+    }
+
+    #[test]
+    fn a_full_table_takes_new_objects_in_place_of_the_stalest() {
+        let mut tr = Tracker::new(TrackerParams::default());
+        for k in 0..(MAX_TRACKS + 3) {
+            let t = Instant::from_micros(k as i64 * 10_000);
+            let mut s = scan_of(&[(Vec2::new(k as f32 * 3.0, 0.0), 0.2)]);
+            let idx = tr.update(t, &mut s);
+            assert!(idx[0].is_some());
+        }
+        assert_eq!(tr.tracks().len(), MAX_TRACKS);
+        assert!(
+            tr.tracks()
+                .iter()
+                .any(|t| t.position.x == (MAX_TRACKS + 2) as f32 * 3.0)
+        );
+    }
+
+    #[test]
+    fn a_sighted_teammate_keeps_its_id() {
+        let mut tr = Tracker::new(TrackerParams::default());
+        tr.observe_identified(Instant::ZERO, RobotId(3), Vec2::new(1.0, 1.0), 0.25);
+        let mut s = scan_of(&[(Vec2::new(1.05, 1.0), 0.25)]);
+        tr.update(Instant::from_micros(100_000), &mut s);
+        assert_eq!(tr.tracks().len(), 1);
+        assert_eq!(tr.tracks()[0].teammate, Some(RobotId(3)));
+        // Bad inputs change nothing.
+        tr.observe_identified(Instant::ZERO, RobotId(4), Vec2::new(f32::NAN, 1.0), 0.25);
+        assert_eq!(tr.tracks().len(), 1);
+    }
+}

@@ -1,0 +1,251 @@
+//! Touches: what the robot does when its bumpers feel a contact, and what it reports.
+//!
+//! A contact ([`crate::sensors::Contact`], from the base's bumpers through
+//! [`crate::hal::Drive::contact`]) gives the bearing of the touch; the contact normal points the
+//! other way. The robot then:
+//!
+//! 1. names what it touched: the obstacle of the last step whose surface is nearest the touch
+//!    point, within the reach of both robots' uncertainty (a teammate by id, a map obstacle by
+//!    index), else the place itself;
+//! 2. backs away along the normal ([`crate::motion::Demand::Retreat`]: a wheeled body reverses,
+//!    it does not turn round first) for `backoff_m`, then goes on toward its target;
+//! 3. places a touched teammate where the touch says it is (beside this robot, both bodies'
+//!    radii away), and a touched place as a small obstacle, for `memory`: the avoider then steers
+//!    round where the body really is, whatever the beliefs say;
+//! 4. reports: every new contact, a second contact with the same body within `repeat_window`,
+//!    and a *pinned* robot (`pinned_after` contacts with one body within the window, or a contact
+//!    that backing off does not clear). A pinned robot stops pushing: it holds still until the
+//!    bumpers are clear, and backs off again when they are.
+//!
+//! Why bumpers, not laser returns inside the body: a laser sees only ahead (180°), most
+//! dependent robots carry none, and the returns of a body pressed against the sensor fall below
+//! its minimum range; every mobile base of the paper's kind has bumpers or stall detection, which
+//! feel a touch from any side.
+
+use super::Controller;
+use super::io::StepEvents;
+use crate::avoidance::{Obstacle, ObstacleSource};
+use crate::fastmath;
+use crate::geometry::{Pose, Vec2};
+use crate::motion::Demand;
+use crate::sensors::Contact;
+use crate::time::Instant;
+use protocol::RobotId;
+
+/// Touches remembered at once.
+const TOUCHES: usize = 4;
+
+/// Two touches of "a place" closer than this are the same place, metres.
+const SAME_PLACE_M: f32 = 0.3;
+
+/// What a touch was of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Touched {
+    Teammate(RobotId),
+    Map(u16),
+    Place,
+}
+
+/// One remembered touch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Touch {
+    what: Touched,
+    /// The touch point, world frame (of this robot's estimate).
+    point: Vec2,
+    /// The outward normal at it.
+    normal: Vec2,
+    at: Instant,
+    /// Contacts with this body within the repeat window.
+    count: u8,
+}
+
+/// A back-off in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Backoff {
+    normal: Vec2,
+    from: Vec2,
+    since: Instant,
+}
+
+/// The contact state of a Controller.
+#[derive(Debug, Clone)]
+pub(super) struct ContactState {
+    touches: heapless::Vec<Touch, TOUCHES>,
+    backing: Option<Backoff>,
+    pinned: bool,
+}
+
+impl ContactState {
+    pub(super) const fn new() -> Self {
+        Self {
+            touches: heapless::Vec::new(),
+            backing: None,
+            pinned: false,
+        }
+    }
+}
+
+impl<const N: usize> Controller<N> {
+    /// Takes in this step's bumper reading (see the module documentation); returns the demand
+    /// that overrides the avoider's while the robot backs off or is pinned.
+    pub(super) fn handle_contact(
+        &mut self,
+        now: Instant,
+        estimate: Pose,
+        contact: Option<Contact>,
+        events: &mut StepEvents,
+    ) -> Option<Demand> {
+        let policy = self.config.contact;
+        let me = estimate.position();
+        self.contact
+            .touches
+            .retain(|t| now - t.at <= policy.repeat_window.max(policy.memory));
+        let felt = contact.filter(Contact::is_valid);
+        if let Some(c) = felt {
+            let (s, co) = crate::avoidance::sin_cos(estimate.theta + c.bearing_rad);
+            let toward = Vec2::new(co, s);
+            let point = me + toward * self.config.radius_m;
+            let normal = -toward;
+            let what = self.touched(point);
+            let new = self.contact.backing.is_none() && !self.contact.pinned;
+            if new {
+                events.contact = true;
+                self.stats.contacts = self.stats.contacts.saturating_add(1);
+                let same = self
+                    .contact
+                    .touches
+                    .iter_mut()
+                    .find(|t| same_body(t, what, point));
+                let count = match same {
+                    Some(t) => {
+                        if now - t.at <= policy.repeat_window {
+                            events.repeated_contact = true;
+                            self.stats.repeated_contacts =
+                                self.stats.repeated_contacts.saturating_add(1);
+                            t.count = t.count.saturating_add(1);
+                        } else {
+                            t.count = 1;
+                        }
+                        t.point = point;
+                        t.normal = normal;
+                        t.at = now;
+                        t.count
+                    }
+                    None => {
+                        let touch = Touch {
+                            what,
+                            point,
+                            normal,
+                            at: now,
+                            count: 1,
+                        };
+                        if self.contact.touches.push(touch).is_err()
+                            && let Some(oldest) =
+                                self.contact.touches.iter_mut().min_by_key(|t| t.at)
+                        {
+                            *oldest = touch;
+                        }
+                        1
+                    }
+                };
+                if count >= policy.pinned_after {
+                    self.pin(events);
+                }
+                self.contact.backing = Some(Backoff {
+                    normal,
+                    from: me,
+                    since: now,
+                });
+            } else if let Some(b) = self.contact.backing.as_mut() {
+                // Still pressed while backing off: back off from where it presses now; if that
+                // goes on past the time the back-off needs, the robot is pinned.
+                b.normal = normal;
+                let needed = policy.backoff_m / policy.backoff_speed;
+                if (now - b.since).secs_f32() > 2.0 * needed + 1.0 {
+                    self.pin(events);
+                }
+            }
+            if let Touched::Teammate(id) = what {
+                // The touch places the teammate: beside this robot, both radii away.
+                let r = self.teammate_radius_of(id);
+                let centre = me + toward * (self.config.radius_m + r);
+                self.tracker.observe_identified(now, id, centre, r);
+            }
+        }
+        if self.contact.pinned {
+            if felt.is_some() {
+                self.holding = true;
+                return Some(Demand::HoldStill);
+            }
+            // Clear again: back off once more, then go on.
+            self.contact.pinned = false;
+        }
+        let b = self.contact.backing?;
+        let needed = policy.backoff_m / policy.backoff_speed;
+        let done = (me - b.from).norm() >= policy.backoff_m
+            || (now - b.since).secs_f32() > 2.0 * needed + 1.0;
+        if done && felt.is_none() {
+            self.contact.backing = None;
+            // The time spent backing off is not a lack of progress.
+            self.avoider.reset();
+            return None;
+        }
+        Some(Demand::Retreat {
+            velocity: b.normal * policy.backoff_speed,
+        })
+    }
+
+    fn pin(&mut self, events: &mut StepEvents) {
+        if !self.contact.pinned {
+            self.contact.pinned = true;
+            events.pinned = true;
+            self.stats.pinned = self.stats.pinned.saturating_add(1);
+        }
+    }
+
+    /// What a touch at `point` was of: the obstacle of the last step whose surface is nearest
+    /// it, if within the reach of both robots' uncertainty.
+    fn touched(&self, point: Vec2) -> Touched {
+        let reach = self.teammate_reach_slack();
+        let mut best: Option<(f32, Touched)> = None;
+        for o in self.obstacles.as_slice() {
+            let what = match o.source() {
+                ObstacleSource::Teammate(id) => Touched::Teammate(id),
+                ObstacleSource::Map(k) => Touched::Map(k),
+                ObstacleSource::Scan => Touched::Place,
+            };
+            let d = o.surface_distance(point).abs();
+            if d <= reach && best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, what));
+            }
+        }
+        best.map_or(Touched::Place, |(_, w)| w)
+    }
+
+    /// The obstacles the remembered touches of places add: a small disc just beyond each touch
+    /// point, for `memory` after the touch.
+    pub(super) fn touch_obstacles(&self, now: Instant) -> impl Iterator<Item = Obstacle> + '_ {
+        let memory = self.config.contact.memory;
+        self.contact
+            .touches
+            .iter()
+            .filter(move |t| {
+                matches!(t.what, Touched::Place | Touched::Map(_)) && now - t.at <= memory
+            })
+            .filter_map(|t| {
+                // A disc of 5 cm whose surface is the touch point.
+                let r = 0.05;
+                Obstacle::circle(ObstacleSource::Scan, t.point - t.normal * r, r).ok()
+            })
+    }
+}
+
+fn same_body(t: &Touch, what: Touched, point: Vec2) -> bool {
+    match (t.what, what) {
+        (Touched::Place, Touched::Place) => {
+            let d = point - t.point;
+            fastmath::sqrt(d.x * d.x + d.y * d.y) < SAME_PLACE_M
+        }
+        (a, b) => a == b,
+    }
+}

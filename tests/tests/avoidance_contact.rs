@@ -1,0 +1,279 @@
+//! The laser never hides a real robot, and contacts are handled (issue 22), with the whole
+//! firmware in host-sim's world:
+//!
+//! - a teammate whose belief is 0.3-0.5 m off crosses a laser robot's path: they do not touch,
+//!   over a family of crossings (both ways across, errors toward and away from the laser robot's
+//!   path, earlier and later meetings);
+//! - the same with the roles swapped: the laser robot's belief is off;
+//! - two robots pinned together, each believing the other a metre to the side, are separated
+//!   within a few seconds, say so, and do not go on pushing;
+//! - a target inside an obstacle is reported once, not retried;
+//! - a robot with neither laser nor radio stops and says so; robots with lasers and no radio
+//!   still avoid each other (issue 14, items 1 and 3).
+//!
+//! Beliefs are made wrong with the tracker's multiplicative bias: a robot at distance d from the
+//! origin believes itself at (1 + bias)·d, so near the crossing point, 5 m from the origin, a bias
+//! of ±e/5 puts its belief e metres off along the line from the origin.
+
+use host_sim::scenario::Scenario;
+use host_sim::sim::Simulation;
+
+/// A crossing: the laser robot W drives along the x axis direction `psi` (degrees) through the
+/// point (0, 5); the teammate M (an Aibo without a laser) crosses at right angles `side` (+1 or
+/// −1), starting `dm` metres before the crossing.
+fn crossing(psi: f64, side: f64, dm: f64, w_bias: f64, m_bias: f64) -> String {
+    let c = (0.0f64, 5.0f64);
+    let p = psi.to_radians();
+    let q = (psi + 90.0 * side).to_radians();
+    let (w0, w1) = (
+        (c.0 - 4.0 * p.cos(), c.1 - 4.0 * p.sin()),
+        (c.0 + 4.0 * p.cos(), c.1 + 4.0 * p.sin()),
+    );
+    let (m0, m1) = (
+        (c.0 - dm * q.cos(), c.1 - dm * q.sin()),
+        (c.0 + 3.0 * q.cos(), c.1 + 3.0 * q.sin()),
+    );
+    format!(
+        r#"name = "crossing"
+duration_s = 40
+control_hz = 20
+mode = "goals"
+[[robots]]
+name = "W"
+role = "independent"
+body = "pioneer"
+start = {{ x = {:.3}, y = {:.3}, theta_deg = {psi} }}
+goal = {{ x = {:.3}, y = {:.3} }}
+laser = {{}}
+localization = {{ tracker = {{ noise_m = 0.01, bias = {w_bias} }} }}
+[[robots]]
+name = "M"
+role = "dependent"
+body = "aibo"
+start = {{ x = {:.3}, y = {:.3}, theta_deg = {} }}
+goal = {{ x = {:.3}, y = {:.3} }}
+localization = {{ tracker = {{ noise_m = 0.01, bias = {m_bias} }} }}
+"#,
+        w0.0,
+        w0.1,
+        w1.0,
+        w1.1,
+        m0.0,
+        m0.1,
+        psi + 90.0 * side,
+        m1.0,
+        m1.1
+    )
+}
+
+fn run(text: &str) -> Simulation {
+    let scenario = Scenario::parse(text).expect("a valid scenario");
+    let mut sim = Simulation::new(scenario, 1).expect("sets up");
+    sim.run(|_| {});
+    sim
+}
+
+/// The least gap between the two bodies over the run (from the recorded trajectories).
+fn least_gap(sim: &Simulation) -> f64 {
+    let rows = &sim.metrics.trajectories;
+    let radii: Vec<f64> = sim.world.bodies.iter().map(|b| b.spec.radius).collect();
+    let mut best = f64::INFINITY;
+    for pair in rows.chunks(2) {
+        if let [a, b] = pair
+            && a.t == b.t
+            && a.robot != b.robot
+        {
+            let d = ((a.truth.0 - b.truth.0).powi(2) + (a.truth.1 - b.truth.1).powi(2)).sqrt();
+            best = best.min(d - radii[a.robot] - radii[b.robot]);
+        }
+    }
+    best
+}
+
+fn events(sim: &Simulation, what: &str) -> usize {
+    sim.metrics
+        .events
+        .iter()
+        .filter(|e| e.2.contains(what))
+        .count()
+}
+
+/// The family of crossings, for an error of the laser robot (`laser_off`) or of the teammate.
+fn crossings(laser_off: bool) {
+    let mut worst = f64::INFINITY;
+    let mut touched = Vec::new();
+    for psi in [0.0, 180.0] {
+        for side in [1.0, -1.0] {
+            for error in [0.3, 0.4, 0.5] {
+                for sign in [1.0, -1.0] {
+                    for dm in [1.0, 1.3] {
+                        let bias = sign * error / 5.0;
+                        let (wb, mb) = if laser_off { (bias, 0.0) } else { (0.0, bias) };
+                        let sim = run(&crossing(psi, side, dm, wb, mb));
+                        let gap = least_gap(&sim);
+                        worst = worst.min(gap);
+                        if sim.metrics.collisions > 0 || gap <= 0.0 {
+                            touched.push((psi, side, error, sign, dm, gap));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!(
+        "crossings with the {} off: least gap {worst:.3} m; touched in {:?}",
+        if laser_off {
+            "laser robot's belief"
+        } else {
+            "teammate's belief"
+        },
+        touched
+    );
+    assert!(touched.is_empty(), "touched: {touched:?}");
+}
+
+#[test]
+fn a_teammate_with_a_wrong_belief_crosses_a_laser_robots_path_untouched() {
+    crossings(false);
+}
+
+#[test]
+fn a_laser_robot_with_a_wrong_belief_crosses_a_teammates_path_untouched() {
+    crossings(true);
+}
+
+/// Two Aibos pressed together, each driving to a goal behind the other, each believing the other
+/// a metre to the side (their beliefs are 0.5 m off in opposite directions): the bumpers feel
+/// it, both back off, and they pass.
+#[test]
+fn a_pinned_pair_is_separated_within_a_few_seconds() {
+    for (x, y) in [(0.0, 5.0), (5.0, 0.0), (-3.5, 3.5)] {
+        let text = format!(
+            r#"name = "pinned"
+duration_s = 40
+control_hz = 20
+mode = "goals"
+[[robots]]
+name = "A"
+role = "dependent"
+body = "aibo"
+start = {{ x = {:.3}, y = {:.3}, theta_deg = 0 }}
+goal = {{ x = {:.3}, y = {:.3} }}
+localization = {{ tracker = {{ noise_m = 0.01, bias = 0.1 }} }}
+[[robots]]
+name = "B"
+role = "dependent"
+body = "aibo"
+start = {{ x = {:.3}, y = {:.3}, theta_deg = 180 }}
+goal = {{ x = {:.3}, y = {:.3} }}
+localization = {{ tracker = {{ noise_m = 0.01, bias = -0.1 }} }}
+"#,
+            x - 0.15,
+            y,
+            x + 3.0,
+            y,
+            x + 0.15,
+            y,
+            x - 3.0,
+            y
+        );
+        let sim = run(&text);
+        // The gap over time, from the trajectories.
+        let rows = &sim.metrics.trajectories;
+        let gap_at = |t: f64| {
+            let at: Vec<_> = rows.iter().filter(|r| (r.t - t).abs() < 0.026).collect();
+            let (a, b) = (at[0], at[1]);
+            ((a.truth.0 - b.truth.0).powi(2) + (a.truth.1 - b.truth.1).powi(2)).sqrt() - 0.3
+        };
+        let separated_at = (1..=200)
+            .map(|k| k as f64 * 0.05)
+            .find(|&t| gap_at(t) > 0.05);
+        println!(
+            "pinned at ({x}, {y}): separated by 5 cm at {separated_at:?} s; {} contacts reported \
+             again, {} pinned, {} collisions",
+            events(&sim, "touched the same body again"),
+            events(&sim, "pinned"),
+            sim.metrics.collisions
+        );
+        assert!(
+            separated_at.is_some_and(|t| t <= 4.0),
+            "still together: {separated_at:?}"
+        );
+        // Not left pushing: the world counts a contact that goes on as one collision, and each
+        // new touch after a second apart as another; a handful at most.
+        assert!(
+            sim.metrics.collisions <= 3,
+            "{} collisions",
+            sim.metrics.collisions
+        );
+    }
+}
+
+/// A goal inside a post: reported once as unreachable, and the robot holds still.
+#[test]
+fn a_goal_inside_an_obstacle_is_reported_once() {
+    let sim = run(r#"name = "blocked"
+duration_s = 60
+control_hz = 20
+mode = "goals"
+[[robots]]
+name = "W"
+role = "independent"
+body = "pioneer"
+start = { x = 0.0, y = 0.0, theta_deg = 0 }
+goal = { x = 4.0, y = 0.0 }
+localization = { tracker = { noise_m = 0.01 } }
+[[obstacles]]
+circle = { x = 4.0, y = 0.0, r = 0.5 }
+"#);
+    let reported = events(&sim, "target inside an obstacle");
+    println!("goal in a post: reported {reported} times");
+    assert_eq!(reported, 1);
+    assert_eq!(sim.metrics.collisions, 0);
+}
+
+/// With the radio off, a robot without a laser stops and says so; two robots with lasers cross
+/// each other's ways avoiding what their lasers see (the tracker's velocities), without touching.
+#[test]
+fn without_the_radio_lasers_avoid_and_the_blind_stop() {
+    let sim = run(r#"name = "radio_off"
+duration_s = 40
+control_hz = 20
+mode = "goals"
+[radio]
+loss = 1.0
+[[robots]]
+name = "W1"
+role = "independent"
+body = "pioneer"
+start = { x = -4.0, y = 0.0, theta_deg = 0 }
+goal = { x = 4.0, y = 0.0 }
+laser = {}
+localization = { tracker = { noise_m = 0.01 } }
+[[robots]]
+name = "W2"
+role = "independent"
+body = "pioneer"
+start = { x = 4.0, y = 0.2, theta_deg = 180 }
+goal = { x = -4.0, y = 0.2 }
+laser = {}
+localization = { tracker = { noise_m = 0.01 } }
+[[robots]]
+name = "L"
+role = "dependent"
+body = "aibo"
+start = { x = 0.0, y = -4.0, theta_deg = 90 }
+goal = { x = 0.0, y = -1.5 }
+localization = { tracker = { noise_m = 0.01 } }
+"#);
+    let blind = events(&sim, "blind");
+    let l = sim.robots.iter().position(|r| r.name == "L").unwrap();
+    let moved = sim.world.bodies[l].position.y + 4.0;
+    println!(
+        "radio off: {} collisions, L blind {blind} times, moved {moved:.2} m",
+        sim.metrics.collisions
+    );
+    assert_eq!(sim.metrics.collisions, 0);
+    assert_eq!(blind, 1);
+    assert!(moved < 0.3, "the blind robot drove on: {moved} m");
+}
