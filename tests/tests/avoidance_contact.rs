@@ -2,8 +2,8 @@
 //! firmware in host-sim's world:
 //!
 //! - a teammate whose belief is 0.3-0.5 m off crosses a laser robot's path: they do not touch,
-//!   over a family of crossings (both ways across, errors toward and away from the laser robot's
-//!   path, earlier and later meetings);
+//!   and keep at least half the safety margin, over a family of crossings (both ways across,
+//!   errors toward and away from the laser robot's path, earlier and later meetings);
 //! - the same with the roles swapped: the laser robot's belief is off;
 //! - two robots pinned together, each believing the other a metre to the side, are separated
 //!   within a few seconds, say so, and do not go on pushing;
@@ -68,7 +68,8 @@ localization = {{ tracker = {{ noise_m = 0.01, bias = {m_bias} }} }}
 
 fn run(text: &str) -> Simulation {
     let scenario = Scenario::parse(text).expect("a valid scenario");
-    let mut sim = Simulation::new(scenario, 1).expect("sets up");
+    let seed = scenario.seed;
+    let mut sim = Simulation::new(scenario, seed).expect("sets up");
     sim.run(|_| {});
     sim
 }
@@ -98,6 +99,10 @@ fn events(sim: &Simulation, what: &str) -> usize {
         .count()
 }
 
+/// The least gap two crossing robots must keep, metres: half the avoider's safety margin (no
+/// touch, and room for a body's lag behind its command).
+const KEEP_M: f64 = 0.05;
+
 /// The family of crossings, for an error of the laser robot (`laser_off`) or of the teammate.
 fn crossings(laser_off: bool) {
     let mut worst = f64::INFINITY;
@@ -112,7 +117,7 @@ fn crossings(laser_off: bool) {
                         let sim = run(&crossing(psi, side, dm, wb, mb));
                         let gap = least_gap(&sim);
                         worst = worst.min(gap);
-                        if sim.metrics.collisions > 0 || gap <= 0.0 {
+                        if sim.metrics.collisions > 0 || gap < KEEP_M {
                             touched.push((psi, side, error, sign, dm, gap));
                         }
                     }
@@ -178,16 +183,21 @@ localization = {{ tracker = {{ noise_m = 0.01, bias = -0.1 }} }}
             y
         );
         let sim = run(&text);
-        // The gap over time, from the trajectories.
-        let rows = &sim.metrics.trajectories;
-        let gap_at = |t: f64| {
-            let at: Vec<_> = rows.iter().filter(|r| (r.t - t).abs() < 0.026).collect();
-            let (a, b) = (at[0], at[1]);
-            ((a.truth.0 - b.truth.0).powi(2) + (a.truth.1 - b.truth.1).powi(2)).sqrt() - 0.3
-        };
-        let separated_at = (1..=200)
-            .map(|k| k as f64 * 0.05)
-            .find(|&t| gap_at(t) > 0.05);
+        // The gap over time, from the trajectories (every 0.1 s, both robots a row each).
+        let separated_at = sim
+            .metrics
+            .trajectories
+            .chunks(2)
+            .filter_map(|pair| match pair {
+                [a, b] if a.t == b.t => {
+                    let d =
+                        ((a.truth.0 - b.truth.0).powi(2) + (a.truth.1 - b.truth.1).powi(2)).sqrt();
+                    Some((a.t, d - 0.3))
+                }
+                _ => None,
+            })
+            .find(|&(_, gap)| gap > 0.05)
+            .map(|(t, _)| t);
         println!(
             "pinned at ({x}, {y}): separated by 5 cm at {separated_at:?} s; {} contacts reported \
              again, {} pinned, {} collisions",
@@ -209,7 +219,7 @@ localization = {{ tracker = {{ noise_m = 0.01, bias = -0.1 }} }}
     }
 }
 
-/// A goal inside a post: reported once as unreachable, and the robot holds still.
+/// A goal inside a post: reported once; the robot goes as near as it keeps its margin, and stays.
 #[test]
 fn a_goal_inside_an_obstacle_is_reported_once() {
     let sim = run(r#"name = "blocked"

@@ -296,9 +296,10 @@ fn leaves_the_cycle_once_the_way_is_clear() {
 }
 
 #[test]
-fn stuck_is_latched_until_the_goal_moves() {
+fn stalls_climb_the_ladder_then_stuck_is_latched_until_the_goal_moves() {
     let prm = AvoiderParams {
         stuck_window: Duration::from_secs(2),
+        escape_time: Duration::from_secs(1),
         ..AvoiderParams::default()
     };
     let mut av = Avoider::new_checked(prm).unwrap();
@@ -307,21 +308,32 @@ fn stuck_is_latched_until_the_goal_moves() {
     let goal = Vec2::new(3.0, 0.0);
     let mut now = Instant::ZERO;
     // The robot does not move (its drive is blocked, say).
+    let mut stalls_at = Vec::new();
     let mut first_stuck = None;
-    for k in 0..60 {
+    for k in 0..240 {
         now += Duration::from_millis(50);
-        if av.steer(now, pose, Vec2::zeros(), goal, &obs) == Steer::Stuck(StuckReason::NoProgress) {
+        let before = av.stalls();
+        let s = av.steer(now, pose, Vec2::zeros(), goal, &obs);
+        if av.stalls() != before {
+            stalls_at.push(k);
+        }
+        if s == Steer::Stuck(StuckReason::NoProgress) {
             first_stuck.get_or_insert(k);
         } else {
             assert!(first_stuck.is_none(), "stuck must latch");
         }
     }
     // The watch starts at the first call (k = 0, t = 50 ms); more than 2 s later without 0.1 m of
-    // progress is k = 41 (t = 2.1 s), not before.
-    assert_eq!(first_stuck, Some(41));
-    // A new goal restarts the watch.
+    // progress is k = 41 (t = 2.1 s), not before; each escape restarts the watch; the stall after
+    // the last rung latches stuck.
+    assert_eq!(stalls_at, vec![41, 82, 123, 164]);
+    assert_eq!(first_stuck, Some(164));
+    assert_eq!(av.stalls(), u32::from(ESCAPE_RUNGS) + 1);
+    // A new goal restarts the watch and the ladder; the count of stalls is kept.
     let s = av.steer(now, pose, Vec2::zeros(), Vec2::new(0.0, 3.0), &obs);
     assert!(matches!(s, Steer::Free { .. }), "{s:?}");
+    assert_eq!(av.escape_rung(), 0);
+    assert_eq!(av.stalls(), u32::from(ESCAPE_RUNGS) + 1);
 }
 
 #[test]

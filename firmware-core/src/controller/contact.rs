@@ -9,9 +9,10 @@
 //!    index), else the place itself;
 //! 2. backs away along the normal ([`crate::motion::Demand::Retreat`]: a wheeled body reverses,
 //!    it does not turn round first) for `backoff_m`, then goes on toward its target;
-//! 3. places a touched teammate where the touch says it is (beside this robot, both bodies'
-//!    radii away), and a touched place as a small obstacle, for `memory`: the avoider then steers
-//!    round where the body really is, whatever the beliefs say;
+//! 3. corrects a touched teammate's heartbeat by where the touch says it is (beside this robot,
+//!    both bodies' radii away: the difference is the error of the two beliefs), and keeps a
+//!    touched place as a small obstacle, for `memory`: the avoider then steers round where the
+//!    body really is, whatever the beliefs say;
 //! 4. reports: every new contact, a second contact with the same body within `repeat_window`,
 //!    and a *pinned* robot (`pinned_after` contacts with one body within the window, or a contact
 //!    that backing off does not clear). A pinned robot stops pushing: it holds still until the
@@ -57,6 +58,8 @@ struct Touch {
     at: Instant,
     /// Contacts with this body within the repeat window.
     count: u8,
+    /// For a teammate: where the touch puts it less where its heartbeat did, at the touch.
+    offset: Vec2,
 }
 
 /// A back-off in progress.
@@ -107,6 +110,18 @@ impl<const N: usize> Controller<N> {
             let point = me + toward * self.config.radius_m;
             let normal = -toward;
             let what = self.touched(point);
+            // A touched teammate is beside this robot, both radii away: how far its heartbeat
+            // is from there is the error of the two beliefs, which the avoider corrects for
+            // `memory` (see `build_obstacles`).
+            let offset = match what {
+                Touched::Teammate(id) => {
+                    let r = self.teammate_radius_of(id);
+                    let centre = me + toward * (self.config.radius_m + r);
+                    self.believed_teammate(now, id)
+                        .map_or(Vec2::zeros(), |believed| centre - believed)
+                }
+                _ => Vec2::zeros(),
+            };
             let new = self.contact.backing.is_none() && !self.contact.pinned;
             if new {
                 events.contact = true;
@@ -129,6 +144,7 @@ impl<const N: usize> Controller<N> {
                         t.point = point;
                         t.normal = normal;
                         t.at = now;
+                        t.offset = offset;
                         t.count
                     }
                     None => {
@@ -138,6 +154,7 @@ impl<const N: usize> Controller<N> {
                             normal,
                             at: now,
                             count: 1,
+                            offset,
                         };
                         if self.contact.touches.push(touch).is_err()
                             && let Some(oldest) =
@@ -164,12 +181,6 @@ impl<const N: usize> Controller<N> {
                 if (now - b.since).secs_f32() > 2.0 * needed + 1.0 {
                     self.pin(events);
                 }
-            }
-            if let Touched::Teammate(id) = what {
-                // The touch places the teammate: beside this robot, both radii away.
-                let r = self.teammate_radius_of(id);
-                let centre = me + toward * (self.config.radius_m + r);
-                self.tracker.observe_identified(now, id, centre, r);
             }
         }
         if self.contact.pinned {
@@ -220,6 +231,16 @@ impl<const N: usize> Controller<N> {
             }
         }
         best.map_or(Touched::Place, |(_, w)| w)
+    }
+
+    /// The correction a recent touch of teammate `id` gives its heartbeat's position, if any.
+    pub(super) fn touch_offset(&self, now: Instant, id: RobotId) -> Option<Vec2> {
+        let memory = self.config.contact.memory;
+        self.contact
+            .touches
+            .iter()
+            .find(|t| t.what == Touched::Teammate(id) && now - t.at <= memory)
+            .map(|t| t.offset)
     }
 
     /// The obstacles the remembered touches of places add: a small disc just beyond each touch

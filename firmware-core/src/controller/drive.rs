@@ -102,7 +102,7 @@ impl<const N: usize> Controller<N> {
             self.holding = false;
         }
         self.build_obstacles(now, estimate.position(), owner);
-        let target = self.make_way(estimate.position(), target);
+        let (target, blocked) = self.make_way(estimate.position(), target);
         let steer = self.avoider.steer(
             now,
             estimate,
@@ -117,7 +117,15 @@ impl<const N: usize> Controller<N> {
                 self.stats.stalls = self.stats.stalls.saturating_add(1);
             }
         }
-        if !matches!(steer, Steer::Stuck(_)) {
+        if blocked && !self.unreachable_told {
+            // The target as given lies inside a static obstacle: the robot goes as near as its
+            // margin lets it, and says so once (until the target is clear of it again).
+            self.unreachable_told = true;
+            events.unreachable = true;
+            events.goal_blocked = true;
+            self.stats.unreachable = self.stats.unreachable.saturating_add(1);
+        }
+        if !blocked && !matches!(steer, Steer::Stuck(_)) {
             self.unreachable_told = false;
         }
         match steer {

@@ -16,16 +16,18 @@
 //!    heartbeat: both are avoided.
 //! 2. **a camera sighting of its marker** (range and bearing): where it is relative to this
 //!    robot, whatever either belief says.
-//! 3. **a touch** (see the `contact` module): beside this robot, both radii away.
-//! 4. **its heartbeat**, moved on by its velocity for its age, grown by how far it could have
+//! 3. **its heartbeat**, moved on by its velocity for its age, grown by how far it could have
 //!    strayed since (an overdue heartbeat says less), and by k·√(σ_me² + σ_them²) (at most the
-//!    inflation cap): the gap two beliefs give is wrong by about that much.
+//!    inflation cap): the gap two beliefs give is wrong by about that much. After a touch (see
+//!    the `contact` module) the heartbeat is corrected instead by the error the touch measured
+//!    (where the touch put the teammate less where its heartbeat did), for the contact memory.
 //!
-//! Each of 1-3 places the teammate for `seen_memory` after it was last sensed. Nothing is taken
+//! Each of 1-2 places the teammate for `seen_memory` after it was last sensed. Nothing is taken
 //! out of the obstacles for being a teammate: an attributed cluster becomes the teammate's disc.
 //! The beam mask, which only the narrow-passage detector reads (a teammate must not narrow a
-//! passage), covers attributed clusters only, and never a return closer than the robot's stopping
-//! distance plus its safety margin.
+//! passage), covers attributed clusters and clusters of a teammate's size near its believed
+//! position, and never a return closer than the robot's stopping distance plus its safety
+//! margin.
 //!
 //! # Robots of other teams
 //! They cannot be heard (a team's frames are authenticated with its key), so they are avoided as
@@ -45,6 +47,10 @@ use protocol::{Heartbeat, RobotId};
 
 /// How far beyond its safety circle a formation target is kept from a static obstacle, metres.
 const STATIC_COMFORT_M: f32 = 0.2;
+
+/// How far beyond its body a teammate's believed position may be from its cluster for the
+/// passage detector's mask, metres: a heartbeat is a fraction of a second old.
+const TEAMMATE_MASK_REACH_M: f32 = 0.3;
 
 /// How fast a teammate may stray from its last heartbeat's velocity, m/s, and how much its disc
 /// may grow from that, metres (see `build_obstacles`).
@@ -95,14 +101,30 @@ impl<const N: usize> Controller<N> {
         t.association_slack_m + t.inflation_cap_m
     }
 
+    /// Where teammate `id`'s latest live heartbeat puts it now (moved on by its velocity).
+    pub(super) fn believed_teammate(&self, now: Instant, id: RobotId) -> Option<Vec2> {
+        let (hb, at) = self.teammates.get(id.index())?.heartbeat?;
+        let age = now - at;
+        if age > self.config.heartbeat_max_age {
+            return None;
+        }
+        let v = Vec2::new(hb.vx.m_s(), hb.vy.m_s());
+        Some(Vec2::new(hb.x.m(), hb.y.m()) + v * age.secs_f32().clamp(0.0, 1.0))
+    }
+
     /// A target inside an obstacle's safety circle cannot be reached: the limit cycle would carry
     /// the robot round a teammate without end, ever farther from the formation, and a static
     /// obstacle would stop it for good. Before a formation has converged, or where it passes
     /// obstacles, targets do fall there; so the target is moved to the nearest point outside the
     /// safety circle (two passes, for targets between two obstacles): the robot goes as close as
     /// it can, and position feedback (eq. 10 from its current estimate) takes it from there.
-    pub(super) fn make_way(&self, me: Vec2, target: Pose) -> Pose {
+    ///
+    /// Also returns whether the target lay inside a static obstacle's safety circle (a map
+    /// obstacle or a wall, not a teammate nor a scan circle that may be a body at rest): a target
+    /// that cannot be reached as given, which the Controller reports.
+    pub(super) fn make_way(&self, me: Vec2, target: Pose) -> (Pose, bool) {
         let mut goal = target.position();
+        let mut blocked = false;
         for _ in 0..2 {
             for o in self.obstacles.as_slice() {
                 let core = o.core_point(goal);
@@ -113,10 +135,14 @@ impl<const N: usize> Controller<N> {
                     ObstacleSource::Teammate(_) => 0.0,
                     _ => STATIC_COMFORT_M,
                 };
-                let safety =
-                    o.size() + self.config.radius_m + self.config.avoider.safety_margin + comfort;
+                let contact_free =
+                    o.size() + self.config.radius_m + self.config.avoider.safety_margin;
+                let safety = contact_free + comfort;
                 let away = goal - core;
                 let d = away.norm();
+                if d < contact_free && matches!(o.source(), ObstacleSource::Map(_)) {
+                    blocked = true;
+                }
                 if d < safety {
                     let dir = if d > 1e-3 {
                         away / d
@@ -127,7 +153,7 @@ impl<const N: usize> Controller<N> {
                 }
             }
         }
-        Pose::new(goal.x, goal.y, target.theta)
+        (Pose::new(goal.x, goal.y, target.theta), blocked)
     }
 
     /// A new scan: its obstacles (every return covered), tracked for their velocities, its
@@ -164,7 +190,7 @@ impl<const N: usize> Controller<N> {
             i += 1;
             keep
         });
-        self.mask_attributed(now, scan, pose);
+        self.mask_teammates(now, scan, pose, live);
     }
 
     /// Association (see the module documentation): for each live teammate, the best-fitting
@@ -212,18 +238,41 @@ impl<const N: usize> Controller<N> {
         }
     }
 
-    /// The beams of this scan's attributed clusters, for the passage detector; never a return
-    /// within the stopping distance plus the safety margin.
-    fn mask_attributed(&mut self, now: Instant, scan: &RangeScan, pose: Pose) {
+    /// The beam mask for the passage detector (a teammate must not narrow a passage): the
+    /// returns of this scan's attributed clusters, and of clusters of a teammate's size within
+    /// the geometric reach of its believed position (its radius + 0.3 m + the uncertainty
+    /// term): the passage detector is no safety filter, and a teammate whose belief is off by
+    /// more than the association gate must not read as a wall across the way either. Never a
+    /// return within the stopping distance plus the safety margin; and the avoider gets every
+    /// return whatever is masked here.
+    fn mask_teammates(
+        &mut self,
+        now: Instant,
+        scan: &RangeScan,
+        pose: Pose,
+        live: &[mission::LiveTeammate],
+    ) {
         let speed = self.velocity.norm();
         let near = self.config.radius_m
             + self.config.avoider.safety_margin
             + speed * speed / (2.0 * self.config.avoider.arrive_decel);
         let tol = self.config.teammate_avoidance.size_tolerance_m;
+        let inflate = self.config.extract.inflate;
         let mut discs: heapless::Vec<(Vec2, f32), { crate::config::MAX_TRACKS }> =
             heapless::Vec::new();
         for tr in self.tracker.tracks() {
-            if tr.last_seen == now && tr.teammate.is_some() {
+            if tr.last_seen != now {
+                continue;
+            }
+            let body_near_belief = || {
+                live.iter().any(|&(id, believed, _)| {
+                    let r = self.teammate_radius_of(id);
+                    let reach = r + TEAMMATE_MASK_REACH_M + self.uncertainty_m(id.index());
+                    (tr.radius - inflate - r).abs() <= tol.max(0.5 * r)
+                        && (tr.measured - believed).norm_squared() <= reach * reach
+                })
+            };
+            if tr.teammate.is_some() || body_near_belief() {
                 let _ = discs.push((tr.measured, tr.radius + tol));
             }
         }
@@ -331,8 +380,21 @@ impl<const N: usize> Controller<N> {
             // have strayed from its broadcast velocity; and by both robots' uncertainty.
             let overdue = (age.secs_f32() - self.config.protocol.slot_length.secs_f32()).max(0.0);
             let stray = (overdue * TEAMMATE_STRAY_M_S).min(TEAMMATE_STRAY_MAX_M);
-            let radius = self.teammate_radius(&hb) + stray + self.uncertainty_m(i);
             let id = RobotId(i as u8);
+            // A recent touch measured the beliefs' error: correct by it instead of inflating.
+            let touch = self.touch_offset(now, id);
+            let inflation = if touch.is_some() {
+                0.0
+            } else {
+                self.uncertainty_m(i)
+            };
+            let radius = self.teammate_radius(&hb) + stray + inflation;
+            let offset = touch.unwrap_or(Vec2::zeros());
+            let hb = Heartbeat {
+                x: protocol::Coord::from_m(hb.x.m() + offset.x).unwrap_or(hb.x),
+                y: protocol::Coord::from_m(hb.y.m() + offset.y).unwrap_or(hb.y),
+                ..hb
+            };
             let hb = if owner == Some(id) {
                 Heartbeat {
                     vx: protocol::Speed::ZERO,

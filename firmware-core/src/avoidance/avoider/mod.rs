@@ -9,8 +9,8 @@
 //!    not shrink the cycle under itself, which would chatter. If the goal lies inside a cycle but
 //!    outside the safety circle (R_obstacle + R_robot + d_margin) the cycle shrinks to pass
 //!    through the goal, never below the safety circle; a goal inside the safety circle of a
-//!    static obstacle is reported as [`StuckReason::GoalBlocked`] (a teammate or a moving
-//!    obstacle on the goal will move on). Obstacles more than `lookahead` beyond their cycle are
+//!    static obstacle is reported as [`StuckReason::GoalBlocked`] (a teammate, a moving obstacle
+//!    or a scan circle, which may be a body at rest, on the goal will move on). Obstacles more than `lookahead` beyond their cycle are
 //!    out of range: they count only for clusters (rule 4).
 //! 2. **Engaging (Kim et al.).** An obstacle is engaged when the straight relative path to the goal
 //!    (the free velocity minus the obstacle's velocity, followed until the goal is reached) comes
@@ -108,7 +108,7 @@ pub use params::{AvoiderParams, ParamsError};
 
 use super::geom::{MAX_COORD_M, MAX_SPEED_M_S, norm, norm2, vec_within};
 use super::limit_cycle::{Rotation, time_variable_radius};
-use super::obstacle::{ObstacleSource, Obstacles};
+use super::obstacle::{ObstacleSource, Obstacles, Shape};
 use crate::config::MAX_OBSTACLES;
 use crate::fastmath::sin_cos;
 use crate::geometry::{Pose, Vec2};
@@ -435,8 +435,13 @@ impl Avoider {
             if goal_gap2 < r * r {
                 let goal_gap = crate::fastmath::sqrt(goal_gap2);
                 // Only a static obstacle blocks a goal: a teammate or a mover on it will move on
-                // (and one that parks there is caught by the progress watch).
-                let moves = !still || matches!(o.source(), ObstacleSource::Teammate(_));
+                // (and one that parks there is caught by the progress watch). A scan circle may
+                // be a body standing still for now (a robot of another team, a teammate the
+                // association did not recognise): it does not block either.
+                let moves = !still
+                    || matches!(o.source(), ObstacleSource::Teammate(_))
+                    || (o.source() == ObstacleSource::Scan
+                        && matches!(o.shape(), Shape::Circle { .. }));
                 if goal_gap < safety && !moves {
                     blocked = true;
                 } else {
