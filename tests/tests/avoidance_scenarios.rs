@@ -8,12 +8,14 @@
 //! - Two robots meeting head-on pass without touching, and both arrive; also beside a wall, and
 //!   overtaking a teammate parked by it.
 //! - Walls: a corridor with an obstacle, a wall across the way.
-//! - A goal it cannot reach is reported, never silently circled.
+//! - A goal it cannot reach is reported, never silently circled: once its escapes are exhausted.
 
 mod avoidance_world;
 
 use avoidance_world::*;
-use firmware_core::avoidance::{AvoiderParams, ObstacleSource, Rotation, StuckReason};
+use firmware_core::avoidance::{
+    AvoiderParams, ESCAPE_RUNGS, ObstacleSource, Rotation, StuckReason,
+};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::time::Duration;
 
@@ -309,9 +311,12 @@ fn goal_in_a_closed_pocket_is_reported_stuck() {
         Pose::new(0.0, 0.0, 0.0),
         Vec2::new(4.0, 0.0),
     ));
-    w.run(secs(120));
+    // Stuck once the escape ladder is exhausted: a stall on each rung and one beyond it.
+    let window = AvoiderParams::default().stuck_window.secs_f32() as i64;
+    w.run(secs(window * (i64::from(ESCAPE_RUNGS) + 1) + 30));
     let r = &w.robots[0];
     assert_eq!(r.outcome, Some(Outcome::Stuck(StuckReason::NoProgress)));
+    assert_eq!(r.avoider.stalls(), u32::from(ESCAPE_RUNGS) + 1);
     assert!(r.min_clearance >= MARGIN, "clearance {}", r.min_clearance);
 }
 

@@ -117,9 +117,12 @@ impl<const N: usize> Controller<N> {
                 self.stats.stalls = self.stats.stalls.saturating_add(1);
             }
         }
+        // A goal of its own (not a formation target, which falls inside obstacles on the way to
+        // converging and is moved out as designed) inside a static obstacle.
+        let blocked = blocked && matches!(self.task, super::Task::Goal(_));
         if blocked && !self.unreachable_told {
-            // The target as given lies inside a static obstacle: the robot goes as near as its
-            // margin lets it, and says so once (until the target is clear of it again).
+            // The goal as given lies inside a static obstacle: the robot goes as near as its
+            // margin lets it, and says so once (until the goal is clear of it again).
             self.unreachable_told = true;
             events.unreachable = true;
             events.goal_blocked = true;
