@@ -11,7 +11,8 @@
 //!    it does not turn round first) for `backoff_m`, then goes on toward its target;
 //! 3. corrects a touched teammate's heartbeat by where the touch says it is (beside this robot,
 //!    both bodies' radii away: the difference is the error of the two beliefs), and keeps a
-//!    touched place as a small obstacle, for `memory`: the avoider then steers round where the
+//!    touched place as a small obstacle, for `memory` (times the contacts with it in the repeat
+//!    window): the avoider then steers round where the
 //!    body really is, whatever the beliefs say;
 //! 4. reports: every new contact, a second contact with the same body within `repeat_window`,
 //!    and a *pinned* robot (`pinned_after` contacts with one body within the window, or a contact
@@ -30,7 +31,7 @@ use crate::fastmath;
 use crate::geometry::{Pose, Vec2};
 use crate::motion::Demand;
 use crate::sensors::Contact;
-use crate::time::Instant;
+use crate::time::{Duration, Instant};
 use protocol::RobotId;
 
 /// Touches remembered at once.
@@ -100,9 +101,10 @@ impl<const N: usize> Controller<N> {
     ) -> Option<Demand> {
         let policy = self.config.contact;
         let me = estimate.position();
-        self.contact
-            .touches
-            .retain(|t| now - t.at <= policy.repeat_window.max(policy.memory));
+        self.contact.touches.retain(|t| {
+            let kept = policy.memory.micros().saturating_mul(i64::from(t.count));
+            now - t.at <= policy.repeat_window.max(Duration::from_micros(kept))
+        });
         let felt = contact.filter(Contact::is_valid);
         if let Some(c) = felt {
             let (s, co) = crate::avoidance::sin_cos(estimate.theta + c.bearing_rad);
@@ -251,7 +253,11 @@ impl<const N: usize> Controller<N> {
             .touches
             .iter()
             .filter(move |t| {
-                matches!(t.what, Touched::Place | Touched::Map(_)) && now - t.at <= memory
+                // Each repeat makes the place remembered longer: a robot drawn back to the same
+                // body (its belief is off, its target lies there) keeps off it for longer.
+                let kept =
+                    Duration::from_micros(memory.micros().saturating_mul(i64::from(t.count)));
+                matches!(t.what, Touched::Place | Touched::Map(_)) && now - t.at <= kept
             })
             .filter_map(|t| {
                 // A disc of 5 cm whose surface is the touch point.
