@@ -18,7 +18,7 @@ pub const MAX_OBSTACLES: usize = 16;
 
 /// Most objects the scan tracker follows at once (`avoidance::Tracker`): the small clusters of a
 /// laser scan (bodies, posts) and the teammates seen by camera.
-pub const MAX_TRACKS: usize = 8;
+pub const MAX_TRACKS: usize = 6;
 
 /// Most static landmarks in a localization map.
 pub const MAX_LANDMARKS: usize = 32;

@@ -92,8 +92,6 @@ pub struct Track {
     pub position: Vec2,
     /// Filtered velocity, m/s (see [`Track::velocity_for`]).
     velocity: Vec2,
-    /// The last measured centre, metres.
-    pub measured: Vec2,
     /// The last measured radius, metres.
     pub radius: f32,
     /// When last matched.
@@ -126,26 +124,31 @@ impl Track {
 /// The table of tracks (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct Tracker {
-    params: TrackerParams,
     tracks: heapless::Vec<Track, MAX_TRACKS>,
 }
 
+/// The parameters, or the defaults where they are invalid.
+fn checked(params: &TrackerParams) -> TrackerParams {
+    if params.is_valid() {
+        *params
+    } else {
+        TrackerParams::default()
+    }
+}
+
+impl Default for Tracker {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 impl Tracker {
-    /// An empty tracker; invalid parameters are replaced by the defaults.
-    pub fn new(params: TrackerParams) -> Self {
+    /// An empty tracker. Its parameters come with each call (the Controller keeps them in its
+    /// configuration, not twice); invalid ones count as the defaults.
+    pub const fn new() -> Self {
         Self {
-            params: if params.is_valid() {
-                params
-            } else {
-                TrackerParams::default()
-            },
             tracks: heapless::Vec::new(),
         }
-    }
-
-    /// The parameters.
-    pub fn params(&self) -> &TrackerParams {
-        &self.params
     }
 
     /// The live tracks.
@@ -170,9 +173,10 @@ impl Tracker {
     pub fn update(
         &mut self,
         now: Instant,
+        params: &TrackerParams,
         scan: &mut Obstacles,
     ) -> heapless::Vec<Option<u8>, { crate::config::MAX_OBSTACLES }> {
-        let params = self.params;
+        let params = checked(params);
         self.tracks
             .retain(|t: &Track| now - t.last_seen <= params.max_coast && now >= t.last_seen);
         let mut taken = [false; MAX_TRACKS];
@@ -188,7 +192,7 @@ impl Tracker {
                     continue;
                 }
             };
-            let k = self.observe(now, centre, radius, &mut taken);
+            let k = self.observe(now, &params, centre, radius, &mut taken);
             if let Some(t) = k.and_then(|k| self.tracks.get(k))
                 && let Ok(moving) = o.with_velocity(t.velocity_for(&params))
             {
@@ -202,7 +206,15 @@ impl Tracker {
     /// A teammate seen directly (a camera sighting of its marker, at `position` in the world frame
     /// of this robot's estimate): its track is updated, or the nearest unattributed track within
     /// the gate is taken for it, or a new one is started.
-    pub fn observe_identified(&mut self, now: Instant, id: RobotId, position: Vec2, radius: f32) {
+    pub fn observe_identified(
+        &mut self,
+        now: Instant,
+        params: &TrackerParams,
+        id: RobotId,
+        position: Vec2,
+        radius: f32,
+    ) {
+        let params = checked(params);
         if !(vec_within(position, MAX_COORD_M) && radius.is_finite() && radius > 0.0) {
             return;
         }
@@ -214,10 +226,10 @@ impl Tracker {
         let own = self.tracks.iter().position(|t| t.teammate == Some(id));
         let k = match own {
             Some(k) => {
-                self.correct(k, now, position, radius);
+                self.correct(k, now, &params, position, radius);
                 Some(k)
             }
-            None => self.observe(now, position, radius, &mut taken),
+            None => self.observe(now, &params, position, radius, &mut taken),
         };
         if let Some(t) = k.and_then(|k| self.tracks.get_mut(k)) {
             t.teammate = Some(id);
@@ -229,6 +241,7 @@ impl Tracker {
     fn observe(
         &mut self,
         now: Instant,
+        params: &TrackerParams,
         z: Vec2,
         radius: f32,
         taken: &mut [bool; MAX_TRACKS],
@@ -236,7 +249,6 @@ impl Tracker {
         if !(vec_within(z, MAX_COORD_M) && radius.is_finite() && radius <= MAX_SIZE_M) {
             return None;
         }
-        let params = self.params;
         let mut best: Option<(usize, f32)> = None;
         for (k, t) in self.tracks.iter().enumerate() {
             if taken.get(k).copied().unwrap_or(true) {
@@ -244,21 +256,20 @@ impl Tracker {
             }
             let dt = (now - t.last_seen).secs_f32().clamp(0.0, 1.0);
             let gate = params.max_speed * dt + params.gate_m;
-            let d2 = norm2(z - t.predicted(now, &params));
+            let d2 = norm2(z - t.predicted(now, params));
             if d2 <= gate * gate && best.is_none_or(|(_, b)| d2 < b) {
                 best = Some((k, d2));
             }
         }
         let k = match best {
             Some((k, _)) => {
-                self.correct(k, now, z, radius);
+                self.correct(k, now, params, z, radius);
                 k
             }
             None => {
                 let fresh = Track {
                     position: z,
                     velocity: Vec2::zeros(),
-                    measured: z,
                     radius,
                     last_seen: now,
                     hits: 1,
@@ -288,15 +299,14 @@ impl Tracker {
     }
 
     /// The α-β correction of track `k` by measurement `z`.
-    fn correct(&mut self, k: usize, now: Instant, z: Vec2, radius: f32) {
-        let params = self.params;
+    fn correct(&mut self, k: usize, now: Instant, params: &TrackerParams, z: Vec2, radius: f32) {
         let Some(t) = self.tracks.get_mut(k) else {
             return;
         };
         let dt = (now - t.last_seen).secs_f32();
         if dt <= 1e-3 {
             // The same instant (a second sensor): take the measurement.
-            t.measured = z;
+            t.position = z;
             t.radius = radius;
             return;
         }
@@ -310,7 +320,6 @@ impl Tracker {
             v *= params.max_speed / speed;
         }
         t.velocity = v;
-        t.measured = z;
         t.radius = radius;
         t.last_seen = now;
         t.hits = t.hits.saturating_add(1);
@@ -321,6 +330,15 @@ impl Tracker {
 mod tests {
     use super::*;
     use crate::avoidance::Obstacle;
+
+    const P: TrackerParams = TrackerParams {
+        max_speed: 1.5,
+        gate_m: 0.15,
+        alpha: 0.5,
+        confirm_hits: 3,
+        still_speed: 0.08,
+        max_coast: Duration::from_millis(600),
+    };
 
     fn scan_of(circles: &[(Vec2, f32)]) -> Obstacles {
         let mut o = Obstacles::new();
@@ -333,7 +351,7 @@ mod tests {
 
     #[test]
     fn a_mover_gets_its_velocity_and_a_post_none() {
-        let mut tr = Tracker::new(TrackerParams::default());
+        let mut tr = Tracker::new();
         let v = Vec2::new(0.4, -0.2);
         for k in 0..15 {
             let t = Instant::from_micros(k * 200_000);
@@ -341,7 +359,7 @@ mod tests {
             // The post's fitted centre jitters by a centimetre.
             let jitter = if k % 2 == 0 { 0.01 } else { -0.01 };
             let mut s = scan_of(&[(mover, 0.2), (Vec2::new(-2.0, 0.5 + jitter), 0.3)]);
-            tr.update(t, &mut s);
+            tr.update(t, &P, &mut s);
             if k >= 8 {
                 let got = s.as_slice()[0].velocity();
                 assert!((got - v).norm() < 0.05, "step {k}: {got:?}");
@@ -353,28 +371,28 @@ mod tests {
 
     #[test]
     fn unconfirmed_tracks_are_still_and_old_ones_dropped() {
-        let mut tr = Tracker::new(TrackerParams::default());
+        let mut tr = Tracker::new();
         let mut s = scan_of(&[(Vec2::new(0.0, 0.0), 0.2)]);
-        tr.update(Instant::ZERO, &mut s);
+        tr.update(Instant::ZERO, &P, &mut s);
         let mut s = scan_of(&[(Vec2::new(0.1, 0.0), 0.2)]);
-        tr.update(Instant::from_micros(200_000), &mut s);
+        tr.update(Instant::from_micros(200_000), &P, &mut s);
         assert_eq!(
             s.as_slice()[0].velocity(),
             Vec2::zeros(),
             "two hits: not yet"
         );
         let mut empty = Obstacles::new();
-        tr.update(Instant::from_micros(2_000_000), &mut empty);
+        tr.update(Instant::from_micros(2_000_000), &P, &mut empty);
         assert!(tr.tracks().is_empty());
     }
 
     #[test]
     fn a_full_table_takes_new_objects_in_place_of_the_stalest() {
-        let mut tr = Tracker::new(TrackerParams::default());
+        let mut tr = Tracker::new();
         for k in 0..(MAX_TRACKS + 3) {
             let t = Instant::from_micros(k as i64 * 10_000);
             let mut s = scan_of(&[(Vec2::new(k as f32 * 3.0, 0.0), 0.2)]);
-            let idx = tr.update(t, &mut s);
+            let idx = tr.update(t, &P, &mut s);
             assert!(idx[0].is_some());
         }
         assert_eq!(tr.tracks().len(), MAX_TRACKS);
@@ -387,14 +405,21 @@ mod tests {
 
     #[test]
     fn a_sighted_teammate_keeps_its_id() {
-        let mut tr = Tracker::new(TrackerParams::default());
-        tr.observe_identified(Instant::ZERO, RobotId(3), Vec2::new(1.0, 1.0), 0.25);
+        let mut tr = Tracker::new();
+        tr.observe_identified(Instant::ZERO, &P, RobotId(3), Vec2::new(1.0, 1.0), 0.25);
         let mut s = scan_of(&[(Vec2::new(1.05, 1.0), 0.25)]);
-        tr.update(Instant::from_micros(100_000), &mut s);
+        assert_eq!(P, TrackerParams::default());
+        tr.update(Instant::from_micros(100_000), &P, &mut s);
         assert_eq!(tr.tracks().len(), 1);
         assert_eq!(tr.tracks()[0].teammate, Some(RobotId(3)));
         // Bad inputs change nothing.
-        tr.observe_identified(Instant::ZERO, RobotId(4), Vec2::new(f32::NAN, 1.0), 0.25);
+        tr.observe_identified(
+            Instant::ZERO,
+            &P,
+            RobotId(4),
+            Vec2::new(f32::NAN, 1.0),
+            0.25,
+        );
         assert_eq!(tr.tracks().len(), 1);
     }
 }

@@ -35,7 +35,11 @@ use crate::time::{Duration, Instant};
 use protocol::RobotId;
 
 /// Touches remembered at once.
-const TOUCHES: usize = 4;
+const TOUCHES: usize = 2;
+
+/// The radius of the disc a touched place is remembered as, metres: its surface is the touch
+/// point.
+const TOUCH_DISC_M: f32 = 0.05;
 
 /// Two touches of "a place" closer than this are the same place, metres.
 const SAME_PLACE_M: f32 = 0.3;
@@ -52,10 +56,9 @@ enum Touched {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Touch {
     what: Touched,
-    /// The touch point, world frame (of this robot's estimate).
-    point: Vec2,
-    /// The outward normal at it.
-    normal: Vec2,
+    /// The centre of the disc the touched place is remembered as (its surface is the touch
+    /// point), world frame of this robot's estimate.
+    disc: Vec2,
     at: Instant,
     /// Contacts with this body within the repeat window.
     count: u8,
@@ -143,8 +146,7 @@ impl<const N: usize> Controller<N> {
                         } else {
                             t.count = 1;
                         }
-                        t.point = point;
-                        t.normal = normal;
+                        t.disc = point - normal * TOUCH_DISC_M;
                         t.at = now;
                         t.offset = offset;
                         t.count
@@ -152,8 +154,7 @@ impl<const N: usize> Controller<N> {
                     None => {
                         let touch = Touch {
                             what,
-                            point,
-                            normal,
+                            disc: point - normal * TOUCH_DISC_M,
                             at: now,
                             count: 1,
                             offset,
@@ -245,32 +246,28 @@ impl<const N: usize> Controller<N> {
             .map(|t| t.offset)
     }
 
-    /// The obstacles the remembered touches of places add: a small disc just beyond each touch
-    /// point, for `memory` after the touch.
-    pub(super) fn touch_obstacles(&self, now: Instant) -> impl Iterator<Item = Obstacle> + '_ {
+    /// Adds the obstacles the remembered touches of places make: a small disc just beyond each
+    /// touch point, for `memory` (times the contacts with it) after the touch.
+    pub(super) fn push_touch_obstacles(&mut self, now: Instant, me: Vec2) {
         let memory = self.config.contact.memory;
-        self.contact
-            .touches
-            .iter()
-            .filter(move |t| {
-                // Each repeat makes the place remembered longer: a robot drawn back to the same
-                // body (its belief is off, its target lies there) keeps off it for longer.
-                let kept =
-                    Duration::from_micros(memory.micros().saturating_mul(i64::from(t.count)));
-                matches!(t.what, Touched::Place | Touched::Map(_)) && now - t.at <= kept
-            })
-            .filter_map(|t| {
-                // A disc of 5 cm whose surface is the touch point.
-                let r = 0.05;
-                Obstacle::circle(ObstacleSource::Scan, t.point - t.normal * r, r).ok()
-            })
+        for t in self.contact.touches.iter() {
+            // Each repeat makes the place remembered longer: a robot drawn back to the same
+            // body (its belief is off, its target lies there) keeps off it for longer.
+            let kept = Duration::from_micros(memory.micros().saturating_mul(i64::from(t.count)));
+            if !matches!(t.what, Touched::Place | Touched::Map(_)) || now - t.at > kept {
+                continue;
+            }
+            if let Ok(o) = Obstacle::circle(ObstacleSource::Scan, t.disc, TOUCH_DISC_M) {
+                let _ = self.obstacles.push_nearest(o, me);
+            }
+        }
     }
 }
 
 fn same_body(t: &Touch, what: Touched, point: Vec2) -> bool {
     match (t.what, what) {
         (Touched::Place, Touched::Place) => {
-            let d = point - t.point;
+            let d = point - t.disc;
             fastmath::sqrt(d.x * d.x + d.y * d.y) < SAME_PLACE_M
         }
         (a, b) => a == b,

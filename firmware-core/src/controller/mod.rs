@@ -193,7 +193,7 @@ impl<const N: usize> Controller<N> {
             route_speed = 0.0;
             scan_mask = BeamMask::NONE;
             stats = ControllerStats::default();
-            tracker = Tracker::new(config.tracker);
+            tracker = Tracker::new();
             contact = contact::ContactState::new();
             sigma_me = 0.0;
             last_scan_at = None;

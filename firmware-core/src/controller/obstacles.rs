@@ -175,21 +175,39 @@ impl<const N: usize> Controller<N> {
             &self.config.extract,
             &mut self.scan_obstacles,
         );
-        let tracks = self.tracker.update(now, &mut self.scan_obstacles);
+        let tracks = self
+            .tracker
+            .update(now, &self.config.tracker, &mut self.scan_obstacles);
         self.attribute(now, pose.position(), scan.angle_increment, live);
-        // An attributed circle becomes its teammate's disc (in `build_obstacles`).
-        let tracker = &self.tracker;
-        let attributed = |k: Option<u8>| {
-            k.and_then(|k| tracker.tracks().get(k as usize))
+        // An attributed circle becomes its teammate's disc: where the laser saw it, at least as
+        // large as its body, moving at its heartbeat's velocity.
+        for (i, k) in tracks.iter().enumerate() {
+            let Some(id) = k
+                .and_then(|k| self.tracker.tracks().get(k as usize))
                 .filter(|t| t.last_seen == now)
                 .and_then(|t| t.teammate)
-        };
-        let mut i = 0;
-        self.scan_obstacles.retain(|_| {
-            let keep = attributed(tracks.get(i).copied().flatten()).is_none();
-            i += 1;
-            keep
-        });
+            else {
+                continue;
+            };
+            let Some(&o) = self.scan_obstacles.as_slice().get(i) else {
+                continue;
+            };
+            let (velocity, body) = match self.teammates.get(id.index()).and_then(|t| t.heartbeat) {
+                Some((hb, _)) => (
+                    Vec2::new(hb.vx.m_s(), hb.vy.m_s()),
+                    self.teammate_radius(&hb),
+                ),
+                None => (o.velocity(), o.size()),
+            };
+            let centre = o.core_point(pose.position());
+            if let Ok(mate) =
+                Obstacle::circle(ObstacleSource::Teammate(id), centre, o.size().max(body))
+                    .and_then(|m| m.with_velocity(velocity))
+                && let Some(slot) = self.scan_obstacles.as_mut_slice().get_mut(i)
+            {
+                *slot = mate;
+            }
+        }
         self.mask_teammates(now, scan, pose, live);
     }
 
@@ -223,8 +241,8 @@ impl<const N: usize> Controller<N> {
                 if tr.last_seen != now || tr.teammate.is_some_and(|other| other != id) {
                     continue;
                 }
-                let d = (tr.measured - believed).norm();
-                let range = (tr.measured - me).norm();
+                let d = (tr.position - believed).norm();
+                let range = (tr.position - me).norm();
                 let size_tol = t.size_tolerance_m.max(2.0 * range * angle_increment);
                 let size_ok = (tr.radius - inflate - radius).abs() <= size_tol;
                 if d <= gate && size_ok && best.is_none_or(|(_, b)| d < b) {
@@ -269,11 +287,11 @@ impl<const N: usize> Controller<N> {
                     let r = self.teammate_radius_of(id);
                     let reach = r + TEAMMATE_MASK_REACH_M + self.uncertainty_m(id.index());
                     (tr.radius - inflate - r).abs() <= tol.max(0.5 * r)
-                        && (tr.measured - believed).norm_squared() <= reach * reach
+                        && (tr.position - believed).norm_squared() <= reach * reach
                 })
             };
             if tr.teammate.is_some() || body_near_belief() {
-                let _ = discs.push((tr.measured, tr.radius + tol));
+                let _ = discs.push((tr.position, tr.radius + tol));
             }
         }
         if discs.is_empty() {
@@ -309,7 +327,8 @@ impl<const N: usize> Controller<N> {
             let (sin, cos) = crate::avoidance::sin_cos(pose.theta + bearing);
             let at = pose.position() + Vec2::new(cos, sin) * s.range_m;
             let r = self.teammate_radius_of(id);
-            self.tracker.observe_identified(now, id, at, r);
+            self.tracker
+                .observe_identified(now, &self.config.tracker, id, at, r);
         }
     }
 
@@ -327,17 +346,25 @@ impl<const N: usize> Controller<N> {
         {
             let _ = self.obstacles.push_nearest(*o, me);
         }
-        let touched: heapless::Vec<Obstacle, 4> = self.touch_obstacles(now).collect();
-        for o in touched {
-            let _ = self.obstacles.push_nearest(o, me);
-        }
+        self.push_touch_obstacles(now, me);
         let own = self.link.sender();
         let memory = self.config.teammate_avoidance.seen_memory;
         let mut placed = [false; MAX_ROBOTS];
-        let params = *self.tracker.params();
+        for o in self.scan_obstacles.as_slice() {
+            if let ObstacleSource::Teammate(id) = o.source()
+                && let Some(p) = placed.get_mut(id.index())
+            {
+                *p = true;
+            }
+        }
+        let params = self.config.tracker;
         for tr in self.tracker.tracks() {
             let Some(id) = tr.teammate else { continue };
-            if id == own || now - tr.identified_at > memory || now - tr.last_seen > memory {
+            if id == own
+                || placed.get(id.index()).copied().unwrap_or(true)
+                || now - tr.identified_at > memory
+                || now - tr.last_seen > memory
+            {
                 continue;
             }
             let heartbeat = self
@@ -354,7 +381,7 @@ impl<const N: usize> Controller<N> {
                 .map_or(tr.radius, |(hb, _)| self.teammate_radius(&hb))
                 .max(tr.radius);
             let age = (now - tr.last_seen).secs_f32().clamp(0.0, 1.0);
-            let centre = tr.measured + velocity * age;
+            let centre = tr.position + velocity * age;
             if let Ok(o) = Obstacle::circle(ObstacleSource::Teammate(id), centre, radius)
                 .and_then(|o| o.with_velocity(velocity))
             {

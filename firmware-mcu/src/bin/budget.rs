@@ -316,13 +316,14 @@ fn perception(c: &Counter, j: &mut Json) -> bool {
     });
     // The scan tracker on the same obstacles, scan after scan (5 Hz): association and the α-β
     // update of every circle, its tracks already live.
-    let mut tracker = firmware_core::avoidance::Tracker::new(Default::default());
+    let mut tracker = firmware_core::avoidance::Tracker::new();
+    let track_params = firmware_core::avoidance::TrackerParams::default();
     let mut t = 0i64;
-    let _ = tracker.update(Instant::from_micros(t), &mut out);
+    let _ = tracker.update(Instant::from_micros(t), &track_params, &mut out);
     let track = phase("track", || {
         c.mean(8, || {
             t += 200_000;
-            black_box(tracker.update(Instant::from_micros(t), black_box(&mut out)));
+            black_box(tracker.update(Instant::from_micros(t), &track_params, black_box(&mut out)));
         })
     });
     j.uint("perception_extract_obstacles", extract as u64)
