@@ -14,7 +14,7 @@ use firmware_core::localization::{Landmark, LandmarkMap};
 use firmware_core::time::{Duration, Instant};
 use protocol::{
     Alpha, Angle, Body, Coord, Heartbeat, Link, MAX_FRAME_LEN, Message, PoseBroadcast,
-    PoseUncertainty, RobotId, Role, Shape, Slot, Speed, TeamKey, Validity,
+    PoseUncertainty, Radius, RobotId, Role, Shape, Sigma, Slot, Speed, TeamKey, TopSpeed, Validity,
 };
 
 /// Particles in each robot's filter: `firmware_core::config::PARTICLES` (128), or what the
@@ -189,7 +189,7 @@ impl Echo {
         Self {
             id: RobotId(id),
             pose,
-            link: Link::new(&KEY, RobotId(id), 1),
+            link: Link::new(&KEY, RobotId(id)),
             last_slot: None,
             sent_pose: None,
         }
@@ -232,22 +232,23 @@ impl Echo {
     pub fn heartbeat(&mut self, now: Instant, out: &mut heapless::Vec<RadioPayload, 8>) {
         let (x, y) = self.position();
         let hb = Message::Heartbeat(Heartbeat {
-            slot: Self::slot(now),
             x,
             y,
             vx: Speed::ZERO,
             vy: Speed::ZERO,
             role: Role::Independent,
             body: Body::Wheeled,
+            radius: Radius::from_code(25),
+            top_speed: TopSpeed::from_code(25),
+            sigma: Sigma::from_code(0x60),
         });
-        self.send(&hb, out);
+        self.send(now, &hb, out);
     }
 
     /// Sends its pose broadcast now (whatever the slot).
     pub fn pose(&mut self, now: Instant, out: &mut heapless::Vec<RadioPayload, 8>) {
         let (x, y) = self.position();
         let pose = Message::Pose(PoseBroadcast {
-            slot: Self::slot(now),
             x,
             y,
             theta: Angle::from_rad(self.pose.theta).unwrap_or(Angle::ZERO),
@@ -256,12 +257,12 @@ impl Echo {
             uncertainty: PoseUncertainty::from_covariance(0.0025, 0.0, 0.0025)
                 .unwrap_or(PoseUncertainty::UNKNOWN),
         });
-        self.send(&pose, out);
+        self.send(now, &pose, out);
     }
 
-    fn send(&mut self, m: &Message, out: &mut heapless::Vec<RadioPayload, 8>) {
+    fn send(&mut self, now: Instant, m: &Message, out: &mut heapless::Vec<RadioPayload, 8>) {
         let mut wire = [0u8; MAX_FRAME_LEN];
-        if let Ok(frame) = self.link.encode(m, &mut wire)
+        if let Ok(frame) = self.link.encode(Self::slot(now), m, &mut wire)
             && let Some(p) = RadioPayload::new(frame)
         {
             let _ = out.push(p);

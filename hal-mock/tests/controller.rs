@@ -49,11 +49,12 @@ fn runner(cfg: ControllerConfig) -> PortRunner {
     )
 }
 
+/// The frames a robot sent, as a teammate's link accepts them.
 fn decode_all(frames: &[Vec<u8>]) -> Vec<Frame> {
-    let auth = Authenticator::new(&KEY);
+    let mut teammate = Link::<8>::new(&KEY, RobotId(7));
     frames
         .iter()
-        .filter_map(|f| decode_frame(&auth, f).ok())
+        .filter_map(|f| teammate.accept(f).ok())
         .collect()
 }
 
@@ -97,7 +98,6 @@ fn in_its_slot_a_robot_stands_still_and_broadcasts_its_own_pose() {
 /// The robot under test is R1; R0's broadcasts are made by a link of its own.
 fn broadcast_from_r0(r0: &mut Link<8>, slot: u32, x: f32, y: f32, q: f32, alpha: f32) -> Vec<u8> {
     let m = Message::Pose(PoseBroadcast {
-        slot: Slot(slot),
         x: Coord::from_m(x).unwrap(),
         y: Coord::from_m(y).unwrap(),
         theta: Angle::ZERO,
@@ -106,7 +106,7 @@ fn broadcast_from_r0(r0: &mut Link<8>, slot: u32, x: f32, y: f32, q: f32, alpha:
         uncertainty: PoseUncertainty::from_covariance(0.01, 0.0, 0.01).unwrap(),
     });
     let mut buf = [0u8; MAX_FRAME_LEN];
-    r0.encode(&m, &mut buf).unwrap().to_vec()
+    r0.encode(Slot(slot), &m, &mut buf).unwrap().to_vec()
 }
 
 /// Eq. 10 through the operator of Definition 2, with the wire's quantised q and α.
@@ -128,7 +128,7 @@ fn expected_target(x_i: Vec2, q_i: f32, a_i: f32, x_r: Vec2, q_r: f32, a_r: f32)
 fn a_teammates_broadcast_sets_the_target_of_eq_10_and_bad_frames_change_nothing() {
     let start = Pose::new(2.0, 1.0, 0.0);
     let mut r = runner(config(1, start, 0.6));
-    let mut r0 = Link::<8>::new(&KEY, RobotId(0), 100);
+    let mut r0 = Link::<8>::new(&KEY, RobotId(0));
     let mut clock = MockClock::default();
     r.poll(clock.advance(STEP));
     let frame = broadcast_from_r0(&mut r0, 0, -1.0, 3.0, 0.3, 0.1);
@@ -153,10 +153,9 @@ fn a_teammates_broadcast_sets_the_target_of_eq_10_and_bad_frames_change_nothing(
     // Corrupted, forged and replayed frames: dropped, counted, and the target stays.
     let mut corrupted = frame.clone();
     corrupted[6] ^= 0x10;
-    let mut stranger = Link::<8>::new(&TeamKey(*b"someone else key"), RobotId(0), 200);
+    let mut stranger = Link::<8>::new(&TeamKey(*b"someone else key"), RobotId(0));
     let mut buf = [0u8; MAX_FRAME_LEN];
     let forged_msg = Message::Pose(PoseBroadcast {
-        slot: Slot(0),
         x: Coord::from_m(40.0).unwrap(),
         y: Coord::from_m(40.0).unwrap(),
         theta: Angle::ZERO,
@@ -164,7 +163,10 @@ fn a_teammates_broadcast_sets_the_target_of_eq_10_and_bad_frames_change_nothing(
         alpha: Alpha::ZERO,
         uncertainty: PoseUncertainty::UNKNOWN,
     });
-    let forged = stranger.encode(&forged_msg, &mut buf).unwrap().to_vec();
+    let forged = stranger
+        .encode(Slot(0), &forged_msg, &mut buf)
+        .unwrap()
+        .to_vec();
     for bad in [corrupted, forged, frame] {
         r.radio.inbox.push_back(bad);
     }
@@ -364,7 +366,6 @@ fn ram_of_one_controller() {
 
 fn broadcast_from(link: &mut Link<8>, slot: u32, x: f32, y: f32) -> Vec<u8> {
     let m = Message::Pose(PoseBroadcast {
-        slot: Slot(slot),
         x: Coord::from_m(x).unwrap(),
         y: Coord::from_m(y).unwrap(),
         theta: Angle::ZERO,
@@ -373,7 +374,7 @@ fn broadcast_from(link: &mut Link<8>, slot: u32, x: f32, y: f32) -> Vec<u8> {
         uncertainty: PoseUncertainty::from_covariance(0.01, 0.0, 0.01).unwrap(),
     });
     let mut buf = [0u8; MAX_FRAME_LEN];
-    link.encode(&m, &mut buf).unwrap().to_vec()
+    link.encode(Slot(slot), &m, &mut buf).unwrap().to_vec()
 }
 
 /// The largest turn rate a legged robot of `role` commands over 40 steps, standing at its place
@@ -391,23 +392,25 @@ fn legged_turn_toward_teammate(role: Role) -> (f32, f32) {
         })
         .with_fixed_validity(0.8);
     let mut r = runner(cfg);
-    let mut r1 = Link::<8>::new(&KEY, RobotId(0), 0);
+    let mut r1 = Link::<8>::new(&KEY, RobotId(0));
     let mut clock = MockClock::default();
     let mut max_omega = f32::MIN;
     for k in 0..40u32 {
         let hb = Message::Heartbeat(Heartbeat {
-            slot: Slot(k / 10),
             x: Coord::from_m(0.0).unwrap(),
             y: Coord::from_m(3.0).unwrap(),
             vx: Speed::ZERO,
             vy: Speed::ZERO,
             role: Role::Independent,
             body: Body::Wheeled,
+            radius: Radius::from_m(0.25).unwrap(),
+            top_speed: TopSpeed::from_m_s(0.7).unwrap(),
+            sigma: Sigma::from_m(0.1).unwrap(),
         });
         let mut buf = [0u8; MAX_FRAME_LEN];
         r.radio
             .inbox
-            .push_back(r1.encode(&hb, &mut buf).unwrap().to_vec());
+            .push_back(r1.encode(Slot(k / 10), &hb, &mut buf).unwrap().to_vec());
         if k == 0 {
             // R0's pose broadcast from where the line puts the robot's place at the origin:
             // eq. 10 gives it its own position as target, so it has arrived and only turns.

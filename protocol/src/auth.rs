@@ -1,10 +1,13 @@
-//! Authentication: a truncated AES-128-CMAC under the team key, and per-sender replay windows.
+//! Authentication: a truncated AES-128-CMAC under a key derived from the team key for each key
+//! epoch, and per-sender replay windows over the frames' (slot, index) stamps.
 //!
 //! The tag is the first [`TAG_LEN`] bytes of the CMAC, as IEEE 802.15.4 truncates its MIC
 //! (MIC-32). What that buys and costs is in `SPEC.md`.
 
+use crate::units::Slot;
 use aes::Aes128;
 use cmac::{Cmac, KeyInit, Mac};
+use kbkdf::{Counter, Kbkdf, Params};
 
 /// Bytes of MAC each frame carries.
 pub const TAG_LEN: usize = 4;
@@ -17,6 +20,30 @@ impl core::fmt::Debug for TeamKey {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str("TeamKey(..)") // never print a key
     }
+}
+
+/// The label of the epoch-key derivation ([`epoch_key`]).
+pub const EPOCH_KEY_LABEL: &[u8] = b"hetform epoch key";
+
+/// The MAC key of key epoch `epoch` (slots `epoch · 2¹⁶ ..`, see [`crate::units::EPOCH_SLOTS`]):
+/// NIST SP 800-108r1's KDF in counter mode with AES-128-CMAC as the PRF, one block,
+///
+/// ```text
+/// K_epoch = CMAC(K_team, [1]₃₂ | "hetform epoch key" | 0x00 | [epoch]₃₂ | [128]₃₂)
+/// ```
+///
+/// (integers big-endian). Each epoch's frames are authenticated under their own key, so the
+/// per-sender freshness counters start afresh every epoch and never run out.
+pub fn epoch_key(team: &TeamKey, epoch: u32) -> TeamKey {
+    let context = epoch.to_be_bytes();
+    let params = Params::builder(&team.0)
+        .with_label(EPOCH_KEY_LABEL)
+        .with_context(&context)
+        .build();
+    // One PRF block for a 128-bit key, which the counter's 32 bits always allow.
+    Counter::<Cmac<Aes128>, Aes128>::default()
+        .derive(params)
+        .map_or(TeamKey([0; 16]), |k| TeamKey(k.into()))
 }
 
 /// A keyed CMAC: the AES key schedule and CMAC subkeys are computed once, at construction.
@@ -39,6 +66,11 @@ impl Authenticator {
         }
     }
 
+    /// The authenticator of key epoch `epoch` of the team `team` ([`epoch_key`]).
+    pub fn for_epoch(team: &TeamKey, epoch: u32) -> Self {
+        Self::new(&epoch_key(team, epoch))
+    }
+
     /// The truncated tag of `data`: ⌈len/16⌉ AES block encryptions.
     pub fn tag(&self, data: &[u8]) -> [u8; TAG_LEN] {
         let mut mac = self.keyed.clone();
@@ -57,22 +89,46 @@ impl Authenticator {
     }
 }
 
-/// Bits of history a [`ReplayWindow`] keeps: frames reordered by up to this many are still accepted.
-pub const REPLAY_WINDOW: u32 = 64;
+/// Frames one sender may send in one slot: indices `0..FRAMES_PER_SLOT`. A robot sends a few a
+/// slot (a heartbeat, its pose, a command and its offsets, a team event); 32 leaves room.
+pub const FRAMES_PER_SLOT: u8 = 32;
 
-/// One sender's replay window (the sliding bitmap of RFC 4303, IPsec ESP).
+/// What makes a frame fresh: the slot it was sent in and its index among the sender's frames of
+/// that slot. Stamps of one sender strictly increase, slot first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Stamp {
+    /// The sender's team slot.
+    pub slot: Slot,
+    /// 0 for the sender's first frame in that slot, then 1, 2, ... below [`FRAMES_PER_SLOT`].
+    pub index: u8,
+}
+
+impl Stamp {
+    /// The stamp as one number, slot first: the order of stamps. Only for valid indices
+    /// (below [`FRAMES_PER_SLOT`]), which decoding checks.
+    pub const fn ordinal(self) -> u64 {
+        self.slot.0 as u64 * FRAMES_PER_SLOT as u64 + self.index as u64
+    }
+}
+
+/// Bits of history a [`ReplayWindow`] keeps: frames reordered by up to this many stamps (two
+/// slots' worth) are still accepted.
+pub const REPLAY_WINDOW: u64 = 2 * FRAMES_PER_SLOT as u64;
+
+/// One sender's replay window (the sliding bitmap of RFC 4303, IPsec ESP) over its stamps'
+/// ordinals.
 ///
-/// A sequence number is fresh if it is above the highest seen, or within [`REPLAY_WINDOW`] below it
-/// and not seen yet.
+/// A stamp is fresh if it is above the highest seen, or within [`REPLAY_WINDOW`] below it and not
+/// seen yet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct ReplayWindow {
-    highest: u32,
+    highest: u64,
     /// Bit k set: `highest - k` was seen.
     seen: u64,
 }
 
 impl ReplayWindow {
-    /// A window that has seen nothing: the first frame of a sender is fresh, whatever its number.
+    /// A window that has seen nothing: the first frame of a sender is fresh, whatever its stamp.
     pub const fn new() -> Self {
         Self {
             highest: 0,
@@ -80,39 +136,42 @@ impl ReplayWindow {
         }
     }
 
-    /// Whether `seq` would be accepted.
-    pub fn is_fresh(&self, seq: u32) -> bool {
-        if self.seen == 0 || seq > self.highest {
+    /// Whether `stamp` would be accepted.
+    pub fn is_fresh(&self, stamp: Stamp) -> bool {
+        let n = stamp.ordinal();
+        if self.seen == 0 || n > self.highest {
             return true;
         }
-        let age = self.highest - seq;
+        let age = self.highest - n;
         age < REPLAY_WINDOW && self.seen & (1u64 << age) == 0
     }
 
-    /// Records `seq` as seen. Call only after [`Self::is_fresh`] said yes and the frame was accepted.
-    pub fn mark(&mut self, seq: u32) {
+    /// Records `stamp` as seen. Call only after [`Self::is_fresh`] said yes and the frame was
+    /// accepted.
+    pub fn mark(&mut self, stamp: Stamp) {
+        let n = stamp.ordinal();
         if self.seen == 0 {
-            self.highest = seq;
+            self.highest = n;
             self.seen = 1;
-        } else if seq > self.highest {
-            let shift = seq - self.highest;
+        } else if n > self.highest {
+            let shift = n - self.highest;
             self.seen = if shift >= REPLAY_WINDOW {
                 0
             } else {
                 self.seen << shift
             };
             self.seen |= 1;
-            self.highest = seq;
+            self.highest = n;
         } else {
-            let age = self.highest - seq;
+            let age = self.highest - n;
             if age < REPLAY_WINDOW {
                 self.seen |= 1u64 << age;
             }
         }
     }
 
-    /// The highest sequence number seen, if any.
-    pub fn highest(&self) -> Option<u32> {
+    /// The highest stamp's ordinal seen, if any.
+    pub fn highest(&self) -> Option<u64> {
         (self.seen != 0).then_some(self.highest)
     }
 }
@@ -141,18 +200,42 @@ mod tests {
 
     #[test]
     fn replay_window_accepts_reordering_and_rejects_repeats() {
+        let st = |slot: u32, index: u8| Stamp {
+            slot: Slot(slot),
+            index,
+        };
         let mut w = ReplayWindow::new();
-        for seq in [10, 12, 11, 13] {
-            assert!(w.is_fresh(seq));
-            w.mark(seq);
+        for s in [st(10, 0), st(10, 2), st(10, 1), st(11, 0)] {
+            assert!(w.is_fresh(s));
+            w.mark(s);
         }
-        for seq in [10, 11, 12, 13] {
-            assert!(!w.is_fresh(seq), "{seq} replayed");
+        for s in [st(10, 0), st(10, 1), st(10, 2), st(11, 0)] {
+            assert!(!w.is_fresh(s), "{s:?} replayed");
         }
-        assert!(w.is_fresh(9)); // inside the window, never seen
-        w.mark(200);
-        assert!(!w.is_fresh(200 - REPLAY_WINDOW)); // fell out of the window
-        assert!(w.is_fresh(200 - REPLAY_WINDOW + 1));
-        assert_eq!(w.highest(), Some(200));
+        assert!(w.is_fresh(st(10, 9))); // inside the window, never seen
+        assert!(w.is_fresh(st(9, 31))); // one slot back: still inside
+        assert!(!w.is_fresh(st(8, 31))); // two slots back: out of the window
+        w.mark(st(200, 0));
+        assert!(!w.is_fresh(st(198, 0))); // fell out of the window
+        assert!(w.is_fresh(st(198, 1)));
+        assert_eq!(w.highest(), Some(200 * 32));
+    }
+
+    #[test]
+    fn epoch_keys_differ_by_epoch_and_team_and_follow_sp_800_108() {
+        let team = TeamKey(*b"hetform test key");
+        let k0 = epoch_key(&team, 0);
+        assert_ne!(k0, epoch_key(&team, 1));
+        assert_ne!(k0, epoch_key(&TeamKey(*b"another team key"), 0));
+        assert_ne!(k0, team);
+        // The derivation written out by hand: one CMAC over the SP 800-108 counter-mode input.
+        let mut mac = Cmac::<Aes128>::new(&team.0.into());
+        mac.update(&1u32.to_be_bytes());
+        mac.update(EPOCH_KEY_LABEL);
+        mac.update(&[0]);
+        mac.update(&7u32.to_be_bytes());
+        mac.update(&128u32.to_be_bytes());
+        let by_hand: [u8; 16] = mac.finalize().into_bytes().into();
+        assert_eq!(epoch_key(&team, 7).0, by_hand);
     }
 }

@@ -9,8 +9,11 @@ pub enum Error {
     EncodeBufferTooSmall,
     /// A value has no code in its wire type (see [`crate::units`]).
     EncodeOutOfRange(&'static str),
-    /// The sender's sequence number is exhausted: re-key the team before it wraps.
-    EncodeSequenceExhausted,
+    /// The slot is before the slot of a frame already sent: receivers would take it for a
+    /// replay. The sender's clock was set back; it sends again once its clock has passed.
+    EncodeClockBehind,
+    /// The sender has sent [`crate::auth::FRAMES_PER_SLOT`] frames in this slot already.
+    EncodeSlotFull,
     /// Nothing but delimiters.
     DecodeEmpty,
     /// Longer than [`crate::MAX_FRAME_LEN`].
@@ -29,6 +32,10 @@ pub enum Error {
     DecodeBody,
     /// Authentic, but seen before, or too old for the replay window.
     DecodeReplay,
+    /// Stamped in a key epoch more than one away from the receiver's: not verified.
+    DecodeEpoch,
+    /// Authentic, but its index is beyond [`crate::auth::FRAMES_PER_SLOT`].
+    DecodeStamp,
     /// The sender id is beyond this receiver's table of senders.
     DecodeUnknownSender,
     /// A robot without an id may only claim one.
@@ -40,7 +47,10 @@ impl fmt::Display for Error {
         match self {
             Error::EncodeBufferTooSmall => f.write_str("output buffer too small for the frame"),
             Error::EncodeOutOfRange(q) => write!(f, "{q} is out of range for the wire format"),
-            Error::EncodeSequenceExhausted => f.write_str("sequence numbers exhausted: re-key"),
+            Error::EncodeClockBehind => {
+                f.write_str("slot before a frame already sent: the clock was set back")
+            }
+            Error::EncodeSlotFull => f.write_str("too many frames in one slot"),
             Error::DecodeEmpty => f.write_str("empty frame"),
             Error::DecodeTooLong => f.write_str("frame longer than 32 bytes"),
             Error::DecodeCobs => f.write_str("invalid COBS encoding"),
@@ -50,6 +60,8 @@ impl fmt::Display for Error {
             Error::DecodeAuth => f.write_str("authentication failed"),
             Error::DecodeBody => f.write_str("authentic frame with an invalid body"),
             Error::DecodeReplay => f.write_str("replayed or stale frame"),
+            Error::DecodeEpoch => f.write_str("frame from a key epoch far from the receiver's"),
+            Error::DecodeStamp => f.write_str("authentic frame with an invalid index"),
             Error::DecodeUnknownSender => f.write_str("sender id beyond the sender table"),
             Error::DecodeUnassignedSender => {
                 f.write_str("unassigned sender sent more than a slot claim")

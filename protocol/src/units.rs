@@ -16,6 +16,8 @@
 //! | [`Sigma`] | 1 byte | 1 mm to 62.9 m, log scale | 4.4 % (2^(1/16)) |
 //! | [`Correlation`] | 1 byte | ρ in [-1, 1] | 1/127 |
 //! | [`Gain`] | varint, ≤ 2 bytes | ε in [0.001, 1.999] | 0.001 |
+//! | [`Radius`] | 1 byte | 0 to 2.55 m, rounds up | 1 cm |
+//! | [`TopSpeed`] | 1 byte | 0 to 5.10 m/s, rounds up | 2 cm/s |
 //! | [`Slot`], [`Period`] | 4 bytes, little-endian | 0 to 2³² - 1 | 1 |
 
 use core::fmt;
@@ -392,11 +394,101 @@ impl Gain {
     }
 }
 
+/// `v / step` rounded up to a whole code in `0..=255`: the one-byte body measures, which a
+/// teammate must never under-estimate (a robot smaller or slower than it is would be passed too
+/// close).
+#[inline(never)]
+fn ceil_code(v: f32, step: f32, quantity: &'static str) -> Result<u8, OutOfRange> {
+    // Within a part in a million of a code counts as that code (0.35 m is 35 cm, not 36): the
+    // quotient's own rounding error is about a tenth of that.
+    let c = libm::ceilf(v / step * (1.0 - 1e-6));
+    if v.is_finite() && v >= 0.0 && c <= 255.0 {
+        Ok(c.max(0.0) as u8)
+    } else {
+        Err(OutOfRange { quantity })
+    }
+}
+
+/// A body's radius, the disc that contains its footprint, in centimetres (0 to 2.55 m).
+///
+/// Encoding rounds *up*, so that teammates keep at least the true clearance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct Radius(u8);
+
+impl Radius {
+    /// From metres, rounded up to the next centimetre.
+    ///
+    /// # Errors
+    /// [`OutOfRange`] for negative values, NaN, infinity and radii over 2.55 m.
+    pub fn from_m(m: f32) -> Result<Self, OutOfRange> {
+        ceil_code(m, 0.01, "radius").map(Self)
+    }
+
+    /// From the raw code (centimetres); every code is valid.
+    pub const fn from_code(code: u8) -> Self {
+        Self(code)
+    }
+
+    /// The raw wire code.
+    pub const fn code(self) -> u8 {
+        self.0
+    }
+
+    /// The radius in metres (a division, so that a whole number of centimetres is the nearest
+    /// f32 to its decimal value, as the sender wrote it).
+    pub fn m(self) -> f32 {
+        self.0 as f32 / 100.0
+    }
+}
+
+/// A body's top speed over ground, in steps of 2 cm/s (0 to 5.10 m/s).
+///
+/// Encoding rounds *up*: a receiver that bounds how far a teammate can have moved must not
+/// bound it too tightly.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct TopSpeed(u8);
+
+impl TopSpeed {
+    /// From m/s, rounded up to the next 2 cm/s.
+    ///
+    /// # Errors
+    /// [`OutOfRange`] for negative values, NaN, infinity and speeds over 5.10 m/s.
+    pub fn from_m_s(v: f32) -> Result<Self, OutOfRange> {
+        ceil_code(v, 0.02, "top speed").map(Self)
+    }
+
+    /// From the raw code (units of 2 cm/s); every code is valid.
+    pub const fn from_code(code: u8) -> Self {
+        Self(code)
+    }
+
+    /// The raw wire code.
+    pub const fn code(self) -> u8 {
+        self.0
+    }
+
+    /// The speed in m/s (a division, as for [`Radius::m`]).
+    pub fn m_s(self) -> f32 {
+        self.0 as f32 / 50.0
+    }
+}
+
 /// A slot number of the team's round-robin schedule (eq. 17), counted from the team's epoch.
 ///
 /// Always 4 bytes on the wire: slot numbers grow past the sizes where a varint saves anything.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 pub struct Slot(#[serde(with = "postcard::fixint::le")] pub u32);
+
+/// Slots in one key epoch: every frame's MAC key is derived for `slot / EPOCH_SLOTS`
+/// ([`crate::auth::epoch_key`]).
+pub const EPOCH_SLOTS: u32 = 1 << 16;
+
+impl Slot {
+    /// The key epoch this slot falls in.
+    pub const fn epoch(self) -> u32 {
+        self.0 / EPOCH_SLOTS
+    }
+}
 
 /// A period number (Definition 4: every robot has had its slot once), counted from the team's epoch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
@@ -501,6 +593,24 @@ mod tests {
         for (k, s) in SIGMA_STEPS.iter().enumerate() {
             let exact = libm::exp2(k as f64 / 16.0) as f32;
             assert!((s - exact).abs() < 1e-6, "step {k}");
+        }
+    }
+
+    #[test]
+    fn radius_and_top_speed_round_up_and_refuse_nonsense() {
+        for i in 0..=2550 {
+            let m = i as f32 * 0.001;
+            let r = Radius::from_m(m).unwrap();
+            assert!(r.m() >= m * (1.0 - 2e-6), "{m} -> {}", r.m());
+            assert!(r.m() < m + 0.01 + 1e-6, "{m}: code not minimal");
+            let v = TopSpeed::from_m_s(2.0 * m).unwrap();
+            assert!(v.m_s() >= 2.0 * m * (1.0 - 2e-6) && v.m_s() < 2.0 * m + 0.02 + 1e-6);
+        }
+        assert_eq!(Radius::from_m(0.35).unwrap().code(), 35);
+        assert_eq!(TopSpeed::from_m_s(0.5).unwrap().code(), 25);
+        for bad in [-0.01, f32::NAN, f32::INFINITY, 2.56] {
+            assert!(Radius::from_m(bad).is_err(), "{bad}");
+            assert!(TopSpeed::from_m_s(2.0 * bad).is_err(), "{bad}");
         }
     }
 

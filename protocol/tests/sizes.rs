@@ -9,9 +9,15 @@ fn body_len(message: &Message) -> usize {
 }
 
 fn wire(message: &Message) -> Vec<u8> {
-    let mut link = Link::<4>::new(&TeamKey([7; 16]), RobotId(200), u32::MAX - 1);
+    // The largest slot and index: the header's fixed fields have no smaller or larger case.
+    let mut link = Link::<4>::new(&TeamKey([7; 16]), RobotId(200));
     let mut buf = [0u8; MAX_FRAME_LEN];
-    link.encode(message, &mut buf).unwrap().to_vec()
+    for _ in 0..FRAMES_PER_SLOT - 1 {
+        link.encode(Slot(u32::MAX), message, &mut buf).unwrap();
+    }
+    link.encode(Slot(u32::MAX), message, &mut buf)
+        .unwrap()
+        .to_vec()
 }
 
 fn far() -> Coord {
@@ -21,7 +27,6 @@ fn far() -> Coord {
 #[test]
 fn pose_broadcast_worst_case() {
     let m = Message::Pose(PoseBroadcast {
-        slot: Slot(u32::MAX),
         x: far(),
         y: far(),
         theta: Angle::from_code(-3142).unwrap(),
@@ -60,22 +65,19 @@ fn formation_offsets_worst_case() {
 
 #[test]
 fn team_event_worst_case() {
-    let m = Message::Event(TeamEvent {
-        slot: Slot(u32::MAX),
-        kind: EventKind::NarrowPassageAhead {
-            x: far(),
-            y: far(),
-            width: Length::from_code(*Length::CODES.end()).unwrap(),
-        },
+    let m = Message::Event(EventKind::NarrowPassageAhead {
+        x: far(),
+        y: far(),
+        width: Length::from_code(*Length::CODES.end()).unwrap(),
     });
-    assert_eq!(body_len(&m), TeamEvent::MAX_BODY_LEN);
+    assert_eq!(body_len(&m), EVENT_MAX_BODY_LEN);
+    assert_eq!(wire(&m).len(), wire_len(EVENT_MAX_BODY_LEN));
 }
 
 #[test]
 fn slot_claim_worst_case() {
     let m = Message::SlotClaim(SlotClaim {
         nonce: u32::MAX,
-        slot: Slot(u32::MAX),
         wanted: RobotId(255),
         role: Role::Dependent,
         body: Body::Legged,
@@ -87,15 +89,18 @@ fn slot_claim_worst_case() {
 fn heartbeat_worst_case() {
     let slow = Speed::from_code(-SPEED_MAX).unwrap();
     let m = Message::Heartbeat(Heartbeat {
-        slot: Slot(u32::MAX),
         x: far(),
         y: far(),
         vx: slow,
         vy: slow,
         role: Role::Dependent,
         body: Body::Legged,
+        radius: Radius::from_code(255),
+        top_speed: TopSpeed::from_code(255),
+        sigma: Sigma::UNKNOWN,
     });
     assert_eq!(body_len(&m), Heartbeat::MAX_BODY_LEN);
+    assert_eq!(wire(&m).len(), wire_len(Heartbeat::MAX_BODY_LEN));
 }
 
 const SPEED_MAX: i16 = units::SPEED_MAX_MM_S;
@@ -106,11 +111,11 @@ fn every_frame_fits_the_radio_payload() {
     assert_eq!(MAX_FRAME_LEN, wire_len(Message::MAX_BODY_LEN));
     // The table SPEC.md gives.
     let table = [
-        ("pose", PoseBroadcast::MAX_BODY_LEN, 32),
-        ("formation", FormationCommand::MAX_BODY_LEN, 29),
-        ("formation-offsets", FormationOffsets::MAX_BODY_LEN, 30),
-        ("event", TeamEvent::MAX_BODY_LEN, 29),
-        ("slot-claim", SlotClaim::MAX_BODY_LEN, 26),
+        ("pose", PoseBroadcast::MAX_BODY_LEN, 29),
+        ("formation", FormationCommand::MAX_BODY_LEN, 30),
+        ("formation-offsets", FormationOffsets::MAX_BODY_LEN, 31),
+        ("event", EVENT_MAX_BODY_LEN, 26),
+        ("slot-claim", SlotClaim::MAX_BODY_LEN, 23),
         ("heartbeat", Heartbeat::MAX_BODY_LEN, 31),
     ];
     for (name, body, frame) in table {

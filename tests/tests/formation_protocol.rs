@@ -274,7 +274,7 @@ mod robustness {
     use proptest::prelude::*;
     use protocol::*;
 
-    fn any_message() -> impl Strategy<Value = Message> {
+    fn any_message() -> impl Strategy<Value = (Slot, Message)> {
         (
             any::<u32>(),
             -1_000_000i32..1_000_000,
@@ -297,9 +297,10 @@ mod robustness {
                     Shape::Grid,
                     Shape::Custom,
                 ];
-                match slot % 4 {
+                // Poses come at slots a clock could plausibly be at; the rest anywhere.
+                let at = if slot % 4 == 0 { slot / 4 % 64 } else { slot };
+                let message = match slot % 4 {
                     0 => Message::Pose(PoseBroadcast {
-                        slot: Slot(slot / 4 % 64),
                         x: Coord::from_code(x).unwrap(),
                         y: Coord::from_code(y).unwrap(),
                         theta: Angle::ZERO,
@@ -318,16 +319,13 @@ mod robustness {
                     }),
                     2 => Message::SlotClaim(SlotClaim {
                         nonce: period,
-                        slot: Slot(slot),
                         wanted: RobotId(members),
                         role: Role::Dependent,
                         body: Body::Legged,
                     }),
-                    _ => Message::Event(TeamEvent {
-                        slot: Slot(slot),
-                        kind: EventKind::Halt,
-                    }),
-                }
+                    _ => Message::Event(EventKind::Halt),
+                };
+                (Slot(at), message)
             })
     }
 
@@ -340,9 +338,10 @@ mod robustness {
             let cfg = ProtocolConfig::new(RobotId(1), Role::Independent, Body::Wheeled).with_period_slots(8);
             let mut p = Protocol::new(cfg).unwrap();
             let obs = Observation::at(Pose::new(1.0, 1.0, 0.0), 0.5);
-            for (sender, m, t) in msgs {
+            for (sender, (slot, message), t) in msgs {
                 let now = Instant::from_micros(t);
-                p.handle(now, &obs, RobotId(sender), &m);
+                let stamp = Stamp { slot, index: 0 };
+                p.handle(now, &obs, &Frame { sender: RobotId(sender), stamp, message });
                 let out = p.poll(now, &obs);
                 prop_assert!(out.target.is_none_or(|t| t.is_finite()));
             }

@@ -484,13 +484,15 @@ fn belief_round_trips_through_the_protocol_without_gaining_confidence() {
 
     let summary = f.summary(now);
     let broadcast = summary
-        .to_broadcast(Slot(12), Alpha::from_alpha(0.03).unwrap())
+        .to_broadcast(Alpha::from_alpha(0.03).unwrap())
         .unwrap();
     let key = TeamKey(*b"localization key");
-    let mut tx = Link::<8>::new(&key, RobotId(1), 0);
-    let mut rx = Link::<8>::new(&key, RobotId(2), 0);
+    let mut tx = Link::<8>::new(&key, RobotId(1));
+    let mut rx = Link::<8>::new(&key, RobotId(2));
     let mut buf = [0u8; protocol::MAX_FRAME_LEN];
-    let wire = tx.encode(&Message::Pose(broadcast), &mut buf).unwrap();
+    let wire = tx
+        .encode(Slot(12), &Message::Pose(broadcast), &mut buf)
+        .unwrap();
     let Message::Pose(received) = rx.accept(wire).unwrap().message else {
         panic!("not a pose")
     };

@@ -317,7 +317,7 @@ impl Obstacles {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use protocol::{Body, Coord, Role, Slot, Speed};
+    use protocol::{Body, Coord, Radius, Role, Sigma, Speed, TopSpeed};
 
     #[test]
     fn validation() {
@@ -341,13 +341,15 @@ mod tests {
     #[test]
     fn heartbeat_is_extrapolated() {
         let hb = Heartbeat {
-            slot: Slot(3),
             x: Coord::from_m(1.0).unwrap(),
             y: Coord::from_m(2.0).unwrap(),
             vx: Speed::from_m_s(0.5).unwrap(),
             vy: Speed::from_m_s(0.0).unwrap(),
             role: Role::Independent,
             body: Body::Wheeled,
+            radius: Radius::from_m(0.3).unwrap(),
+            top_speed: TopSpeed::from_m_s(0.7).unwrap(),
+            sigma: Sigma::UNKNOWN,
         };
         let o = Obstacle::from_heartbeat(RobotId(4), &hb, 0.3, Duration::from_millis(400)).unwrap();
         assert_eq!(o.source(), ObstacleSource::Teammate(RobotId(4)));

@@ -35,6 +35,14 @@ impl BodySpec {
         .map_err(|e| ConfigError::Body(e.field))
     }
 
+    /// The top speed over ground, m/s: what teammates may assume it moves at most.
+    pub fn top_speed(&self) -> f32 {
+        match self {
+            BodySpec::Wheeled(s) => s.max_speed,
+            BodySpec::Legged(s) => crate::fastmath::sqrt(s.max_vx * s.max_vx + s.max_vy * s.max_vy),
+        }
+    }
+
     /// The protocol's name for it.
     pub fn kind(&self) -> Body {
         match self {
@@ -157,8 +165,6 @@ pub struct ControllerConfig {
     pub body: BodySpec,
     /// The body's footprint radius, metres.
     pub radius_m: f32,
-    /// Teammates' footprint radii by body, metres (they are obstacles to avoid).
-    pub teammate_radius_m: [f32; 2],
     /// The team's key.
     pub key: TeamKey,
     /// Where the pose estimate comes from.
@@ -208,7 +214,6 @@ impl ControllerConfig {
                 Body::Legged => BodySpec::Legged(LeggedSpec::AIBO),
             },
             radius_m: if body == Body::Wheeled { 0.25 } else { 0.15 },
-            teammate_radius_m: [0.25, 0.15],
             key,
             localization: Localization::Filter { start: None },
             filter: FilterConfig::DEFAULT,
@@ -302,13 +307,6 @@ impl ControllerConfig {
         let positive = |v: f32| v.is_finite() && v > 0.0;
         if !positive(self.radius_m) || self.radius_m > 5.0 {
             return Err(ConfigError::Field("radius_m"));
-        }
-        if !self
-            .teammate_radius_m
-            .iter()
-            .all(|&r| positive(r) && r <= 5.0)
-        {
-            return Err(ConfigError::Field("teammate_radius_m"));
         }
         if let Some(q) = self.fixed_validity
             && !(q > 0.0 && q < 1.0)

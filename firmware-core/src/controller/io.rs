@@ -112,6 +112,24 @@ pub struct ControllerStats {
     pub frames_sent: u32,
     /// Messages that could not be encoded (a value out of the wire's range).
     pub encode_errors: u32,
+    /// Messages not sent because the clock was set back behind a frame already sent.
+    pub unsent_clock_behind: u32,
+    /// Messages not sent because the slot's frames were used up.
+    pub unsent_slot_full: u32,
+    /// Accepted frames dropped because the step's inbox was full.
+    pub inbox_full: u32,
     /// Steps in which the avoider reported stuck.
     pub stuck_steps: u32,
+}
+
+impl ControllerStats {
+    /// Counts a message the link would not send, by reason.
+    pub(super) fn count_unsent(&mut self, e: protocol::Error) {
+        let counter = match e {
+            protocol::Error::EncodeClockBehind => &mut self.unsent_clock_behind,
+            protocol::Error::EncodeSlotFull => &mut self.unsent_slot_full,
+            _ => &mut self.encode_errors,
+        };
+        *counter = counter.saturating_add(1);
+    }
 }

@@ -22,7 +22,7 @@ use crate::formation::{Formation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
 use crate::sensors::RangeScan;
 use crate::time::Instant;
-use protocol::{Coord, EventKind, Length, Message, RobotId, Role, Shape, Slot, TeamEvent};
+use protocol::{Coord, EventKind, Frame, Length, Message, RobotId, Role, Shape};
 
 /// Scans in a row that must show the same narrow passage before the team is told.
 const CONFIRM_SCANS: u8 = 3;
@@ -171,7 +171,7 @@ impl Mission {
         &mut self,
         now: Instant,
         estimate: Pose,
-        inbox: &[(RobotId, Message)],
+        inbox: &[Frame],
         scan: Option<(&RangeScan, &BeamMask)>,
         config: &ControllerConfig,
         protocol: &mut Protocol,
@@ -183,11 +183,10 @@ impl Mission {
         let policy = config.passage;
         let position = estimate.position();
         let direction = self.direction(position, protocol);
-        let slot = Slot(protocol.slot_at(now));
         let mut cleared_heard = false;
 
-        for (_, message) in inbox {
-            if let Message::Event(TeamEvent { kind, .. }) = message {
+        for frame in inbox {
+            if let Message::Event(kind) = &frame.message {
                 match *kind {
                     EventKind::NarrowPassageAhead { x, y, .. } => {
                         self.note_passage(Vec2::new(x.m(), y.m()), direction);
@@ -239,9 +238,10 @@ impl Mission {
                     Coord::from_m(p.centre.y),
                     Length::from_m(p.width),
                 ) {
-                    let _ = out.send.push(Message::Event(TeamEvent {
-                        slot,
-                        kind: EventKind::NarrowPassageAhead { x, y, width },
+                    let _ = out.send.push(Message::Event(EventKind::NarrowPassageAhead {
+                        x,
+                        y,
+                        width,
                     }));
                 }
             }
@@ -274,10 +274,7 @@ impl Mission {
             if all_through && !passage.cleared_sent {
                 passage.cleared_sent = true;
                 out.passage_cleared = true;
-                let _ = out.send.push(Message::Event(TeamEvent {
-                    slot,
-                    kind: EventKind::PassageCleared,
-                }));
+                let _ = out.send.push(Message::Event(EventKind::PassageCleared));
                 cleared_heard = true;
             }
         }

@@ -42,8 +42,8 @@ use crate::sensors::MarkerKind;
 use crate::time::{Duration, Instant};
 use core::mem::MaybeUninit;
 use protocol::{
-    FrameAccumulator, Heartbeat, Link, MAX_FRAME_LEN, Message, PoseUncertainty, RobotId, Role,
-    RxStats, Shape,
+    Frame, FrameAccumulator, Heartbeat, Link, MAX_FRAME_LEN, Message, PoseUncertainty, RobotId,
+    Role, RxStats, Shape, Slot,
 };
 
 pub use config::{BodySpec, ConfigError, ControllerConfig, Localization, PassagePolicy, Sees};
@@ -52,10 +52,6 @@ use mission::Mission;
 
 /// Frames one step may send: the protocol's and the mission's.
 pub const MAX_TX_PER_STEP: usize = crate::formation::MAX_SEND + 2;
-
-/// At most this many frames per slot: a robot that reboots starts its sequence numbers at
-/// `slot × SEQ_PER_SLOT` of the slot it first sends in, above any it used before.
-pub const SEQ_PER_SLOT: u32 = 32;
 
 #[derive(Debug, Clone, Copy)]
 struct Teammate {
@@ -132,7 +128,10 @@ impl<const N: usize> Controller<N> {
         let limits = config.body.limits()?;
         let mut rng = Rng::new(config.seed);
         let nonce = rng.next_u32();
-        let protocol_config = config.protocol.with_nonce(nonce);
+        let protocol_config = config
+            .protocol
+            .with_nonce(nonce)
+            .with_footprint(config.radius_m, config.body.top_speed());
         let start = match config.localization {
             Localization::Filter { start } => start,
             Localization::External => None,
@@ -161,7 +160,7 @@ impl<const N: usize> Controller<N> {
             avoider => |place| {
                 Avoider::init_in(place, params).map_err(|e| ConfigError::Avoider(e.field))?
             };
-            link = Link::new(&config.key, protocol_config.id, 0);
+            link = Link::new(&config.key, protocol_config.id);
             body = BodyController::new(limits)
                 .with_gains(config.motion)
                 .map_err(|e| ConfigError::Field(e.field))?;
@@ -291,8 +290,14 @@ impl<const N: usize> Controller<N> {
         self.last_step = Some(now);
 
         self.predict(inputs, dt);
-        let mut inbox: heapless::Vec<(RobotId, Message), MAX_FRAMES_PER_STEP> =
-            heapless::Vec::new();
+        // Only a robot that has heard its team knows the team's clock: until then its link
+        // verifies frames of any key epoch.
+        let clock = self
+            .protocol
+            .is_synced()
+            .then(|| Slot(self.protocol.slot_at(now)));
+        self.link.set_clock(clock);
+        let mut inbox: heapless::Vec<Frame, MAX_FRAMES_PER_STEP> = heapless::Vec::new();
         self.receive(now, inputs.frames, &mut inbox);
         let (estimate, validity, uncertainty) = self.localize(now, inputs);
 
@@ -343,8 +348,6 @@ impl<const N: usize> Controller<N> {
         if out.id != self.link.sender() {
             self.link.set_sender(out.id);
         }
-        // A robot that rebooted must not reuse sequence numbers its teammates have seen.
-        self.link.raise_seq(out.slot.0.saturating_mul(SEQ_PER_SLOT));
 
         let (target, hold_still) = match self.task {
             Task::Formation => (out.target, out.hold_still),
@@ -383,7 +386,7 @@ impl<const N: usize> Controller<N> {
             .filter(|m| !(lost && matches!(m, Message::Pose(_))));
         for message in said.chain(mission_out.send.iter()) {
             let mut wire = [0u8; MAX_FRAME_LEN];
-            match self.link.encode(message, &mut wire) {
+            match self.link.encode(out.slot, message, &mut wire) {
                 Ok(frame) => {
                     if let Some(p) = RadioPayload::new(frame)
                         && transmit.push(p).is_ok()
@@ -391,7 +394,7 @@ impl<const N: usize> Controller<N> {
                         self.stats.frames_sent = self.stats.frames_sent.saturating_add(1);
                     }
                 }
-                Err(_) => self.stats.encode_errors = self.stats.encode_errors.saturating_add(1),
+                Err(e) => self.stats.count_unsent(e),
             }
         }
         let next = now + self.config.control_period;
@@ -447,7 +450,7 @@ impl<const N: usize> Controller<N> {
         &mut self,
         now: Instant,
         payloads: &[RadioPayload],
-        inbox: &mut heapless::Vec<(RobotId, Message), MAX_FRAMES_PER_STEP>,
+        inbox: &mut heapless::Vec<Frame, MAX_FRAMES_PER_STEP>,
     ) {
         let mut accumulator = FrameAccumulator::<MAX_FRAME_LEN>::new();
         for payload in payloads {
@@ -463,32 +466,44 @@ impl<const N: usize> Controller<N> {
                     }
                 };
                 rest = remaining;
-                let Some(Ok(frame)) = frame else { continue };
-                self.absorb(now, frame.sender, &frame.message);
-                let _ = inbox.push((frame.sender, frame.message));
+                if let Some(Ok(frame)) = frame {
+                    self.take(now, frame, inbox);
+                }
             }
             // A payload without a final delimiter still ends its frame.
             if let protocol::Feed::Frame { frame, .. } = accumulator.feed(&[0])
                 && let Ok(frame) = self.link.accept(frame)
             {
-                self.absorb(now, frame.sender, &frame.message);
-                let _ = inbox.push((frame.sender, frame.message));
+                self.take(now, frame, inbox);
             }
         }
     }
 
-    fn absorb(&mut self, now: Instant, sender: RobotId, message: &Message) {
-        let Some(mate) = self.teammates.get_mut(sender.index()) else {
+    /// An accepted frame: what it says of its sender, then into the step's inbox, or counted if
+    /// the inbox is full.
+    fn take(
+        &mut self,
+        now: Instant,
+        frame: Frame,
+        inbox: &mut heapless::Vec<Frame, MAX_FRAMES_PER_STEP>,
+    ) {
+        self.absorb(now, &frame);
+        if inbox.push(frame).is_err() {
+            self.stats.inbox_full = self.stats.inbox_full.saturating_add(1);
+        }
+    }
+
+    fn absorb(&mut self, now: Instant, frame: &Frame) {
+        let Some(mate) = self.teammates.get_mut(frame.sender.index()) else {
             return;
         };
-        match message {
-            Message::Pose(pose) => {
+        match frame.message {
+            Message::Pose(ref pose) => {
                 mate.belief = Some(TeammateBelief::from_broadcast(pose, now));
                 // The owner of a slot broadcasts holding still: as good as a heartbeat, fresher
                 // than the last one (its kind comes from the heartbeats).
                 if let Some((hb, _)) = mate.heartbeat {
                     let still = Heartbeat {
-                        slot: pose.slot,
                         x: pose.x,
                         y: pose.y,
                         vx: protocol::Speed::ZERO,
@@ -498,7 +513,7 @@ impl<const N: usize> Controller<N> {
                     mate.heartbeat = Some((still, now));
                 }
             }
-            Message::Heartbeat(hb) => mate.heartbeat = Some((*hb, now)),
+            Message::Heartbeat(hb) => mate.heartbeat = Some((hb, now)),
             _ => {}
         }
     }

@@ -66,7 +66,12 @@ impl<const N: usize> Controller<N> {
         }
         let max = scan.max_range;
         // A teammate's position is a fraction of a second old: allow for that.
-        let reach = self.config.teammate_radius_m[0].max(self.config.teammate_radius_m[1]) + 0.3;
+        let largest = self
+            .teammates
+            .iter()
+            .filter_map(|t| t.heartbeat.map(|(hb, _)| hb.radius.m()))
+            .fold(0.0, f32::max);
+        let reach = largest + 0.3;
         let (mut s, mut c) = crate::avoidance::sin_cos(pose.theta + scan.angle_min);
         let (ds, dc) = crate::avoidance::sin_cos(scan.angle_increment);
         for (k, &r) in scan.ranges.iter().enumerate() {
@@ -111,7 +116,7 @@ impl<const N: usize> Controller<N> {
             // have strayed from its broadcast velocity.
             let overdue = (age.secs_f32() - self.config.protocol.slot_length.secs_f32()).max(0.0);
             let stray = (overdue * TEAMMATE_STRAY_M_S).min(TEAMMATE_STRAY_MAX_M);
-            let radius = self.config.teammate_radius_m[hb.body as usize] + stray;
+            let radius = hb.radius.m() + stray;
             let id = RobotId(i as u8);
             let hb = if owner == Some(id) {
                 Heartbeat {

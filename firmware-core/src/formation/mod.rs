@@ -14,7 +14,7 @@
 //! use firmware_core::formation::{Formation, Observation, Protocol, ProtocolConfig};
 //! use firmware_core::geometry::{Pose, Vec2};
 //! use firmware_core::time::{Duration, Instant};
-//! use protocol::{Body, Message, Role, RobotId, Shape};
+//! use protocol::{Body, Frame, Role, RobotId, Shape, Stamp};
 //!
 //! // Four robots, one config each (timing the same for all), all starting in a diamond.
 //! let diamond = Formation::new(Shape::Diamond, 4, 1.0)?;
@@ -29,12 +29,12 @@
 //!     })
 //!     .collect();
 //! let dt = Duration::from_millis(50); // a 20 Hz control step
-//! let mut air: Vec<(RobotId, Message)> = Vec::new(); // last step's frames, heard by all
+//! let mut air: Vec<Frame> = Vec::new(); // last step's frames, heard by all
 //! for step in 0..600 {
 //!     let now = Instant::ZERO + Duration::from_micros(step * dt.micros());
 //!     let mut next_air = Vec::new();
 //!     for (protocol, pose) in robots.iter_mut() {
-//!         let inbox: Vec<_> = air.iter().filter(|(s, _)| *s != protocol.id()).cloned().collect();
+//!         let inbox: Vec<_> = air.iter().filter(|f| f.sender != protocol.id()).cloned().collect();
 //!         let out = protocol.step(now, &Observation::at(*pose, 0.9), &inbox);
 //!         if let (Some(goal), false) = (out.target, out.hold_still) {
 //!             // A stand-in for the motion layer: at most 0.5 m/s towards the target.
@@ -43,7 +43,9 @@
 //!             pose.x += step.x;
 //!             pose.y += step.y;
 //!         }
-//!         next_air.extend(out.send.into_iter().map(|m| (out.id, m)));
+//!         // The link would stamp each frame with the slot (and authenticate it).
+//!         let stamp = Stamp { slot: out.slot, index: 0 };
+//!         next_air.extend(out.send.into_iter().map(|message| Frame { sender: out.id, stamp, message }));
 //!     }
 //!     air = next_air;
 //! }

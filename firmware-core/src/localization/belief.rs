@@ -5,9 +5,7 @@
 use crate::geometry::{Pose, Vec2};
 use crate::time::Instant;
 use core::fmt;
-use protocol::{
-    Alpha, Angle, Coord, OutOfRange, PoseBroadcast, PoseUncertainty, Sigma, Slot, Validity,
-};
+use protocol::{Alpha, Angle, Coord, OutOfRange, PoseBroadcast, PoseUncertainty, Sigma, Validity};
 
 /// A 2×2 position covariance `[[xx, xy], [xy, yy]]`, m².
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -91,13 +89,13 @@ impl BeliefSummary {
         }
     }
 
-    /// The pose broadcast of this belief for `slot`, with the sender's heterogeneous factor α.
+    /// The pose broadcast of this belief, with the sender's heterogeneous factor α (the frame
+    /// that carries it carries its slot).
     ///
     /// # Errors
     /// [`OutOfRange`] if the position is beyond ±1048 m or not finite.
-    pub fn to_broadcast(&self, slot: Slot, alpha: Alpha) -> Result<PoseBroadcast, OutOfRange> {
+    pub fn to_broadcast(&self, alpha: Alpha) -> Result<PoseBroadcast, OutOfRange> {
         Ok(PoseBroadcast {
-            slot,
             x: Coord::from_m(self.pose.x)?,
             y: Coord::from_m(self.pose.y)?,
             theta: Angle::from_rad(self.pose.theta)?,

@@ -54,7 +54,7 @@
 //! assert!(q > 0.0 && q < 1.0);
 //!
 //! // In its own slot, the robot broadcasts its belief; a teammate turns it back into a landmark.
-//! let broadcast = filter.summary(now).to_broadcast(Slot(9), Alpha::ZERO)?;
+//! let broadcast = filter.summary(now).to_broadcast(Alpha::ZERO)?;
 //! teammates[1] = Some(TeammateBelief::from_broadcast(&broadcast, now));
 //! # Ok::<(), Box<dyn core::error::Error>>(())
 //! ```

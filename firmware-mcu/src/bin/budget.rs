@@ -227,8 +227,7 @@ fn formation(c: &Counter, j: &mut Json) -> bool {
     for k in 0..rounds {
         let slot = 1 + 4 * k; // robot 1's slot
         let at = Instant::from_micros(slot as i64 * 500_000 + 150_000);
-        let msg = Message::Pose(PoseBroadcast {
-            slot: Slot(slot),
+        let message = Message::Pose(PoseBroadcast {
             x: Coord::from_m(1.6).unwrap_or(Coord::ZERO),
             y: Coord::from_m(0.9).unwrap_or(Coord::ZERO),
             theta: Angle::ZERO,
@@ -236,7 +235,15 @@ fn formation(c: &Counter, j: &mut Json) -> bool {
             alpha: Alpha::ZERO,
             uncertainty: PoseUncertainty::UNKNOWN,
         });
-        let inbox = [(RobotId(1), msg)];
+        let stamp = Stamp {
+            slot: Slot(slot),
+            index: 0,
+        };
+        let inbox = [Frame {
+            sender: RobotId(1),
+            stamp,
+            message,
+        }];
         with_pose += c.count(|| p.step(at, &obs, black_box(&inbox))).0;
         let later = at + Duration::from_millis(50);
         poll_only += c.count(|| p.step(later, &obs, &[])).0;
@@ -322,10 +329,9 @@ fn perception(c: &Counter, j: &mut Json) -> bool {
 /// Encode + authenticate and verify + decode of a pose frame.
 fn link(c: &Counter, j: &mut Json) -> bool {
     let key = TeamKey(*b"hetform team key");
-    let mut tx = Link::<MAX_ROBOTS>::new(&key, RobotId(1), 0);
-    let mut rx = Link::<MAX_ROBOTS>::new(&key, RobotId(2), 0);
+    let mut tx = Link::<MAX_ROBOTS>::new(&key, RobotId(1));
+    let mut rx = Link::<MAX_ROBOTS>::new(&key, RobotId(2));
     let pose = Message::Pose(PoseBroadcast {
-        slot: Slot(1234),
         x: Coord::from_code(-12_345).unwrap_or(Coord::ZERO),
         y: Coord::from_code(6_789).unwrap_or(Coord::ZERO),
         theta: Angle::from_code(-1500).unwrap_or(Angle::ZERO),
@@ -339,8 +345,9 @@ fn link(c: &Counter, j: &mut Json) -> bool {
     let calls = 16u32;
     let mut i = 0usize;
     let encode = c.mean(calls, || {
+        // One frame a slot, as a pose broadcast is.
         let f = tx
-            .encode(black_box(&pose), &mut wire)
+            .encode(Slot(1234 + i as u32), black_box(&pose), &mut wire)
             .map(|w| w.len())
             .unwrap_or(0);
         frames[i % 16][..f].copy_from_slice(&wire[..f]);

@@ -471,7 +471,7 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
     }
     let key = TeamKey(*b"mrclam replay 16");
     let mut links: Vec<Link<8>> = (0..ROBOTS)
-        .map(|i| Link::new(&key, RobotId(i as u8 + 1), 0))
+        .map(|i| Link::new(&key, RobotId(i as u8 + 1)))
         .collect();
     let mut beliefs: Vec<[Option<TeammateBelief>; ROBOTS]> = vec![[None; ROBOTS]; ROBOTS];
 
@@ -525,12 +525,9 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
             Event::Broadcast(i) => {
                 odometers[i].advance_to(*t);
                 filters[i].predict(&odometers[i].take())?;
-                let message = Message::Pose(
-                    filters[i]
-                        .summary(now)
-                        .to_broadcast(Slot((*t / SLOT_US) as u32), Alpha::ZERO)?,
-                );
-                let frame = links[i].encode(&message, &mut wire)?.to_vec();
+                let message = Message::Pose(filters[i].summary(now).to_broadcast(Alpha::ZERO)?);
+                let slot = Slot((*t / SLOT_US) as u32);
+                let frame = links[i].encode(slot, &message, &mut wire)?.to_vec();
                 for j in (0..ROBOTS).filter(|&j| j != i) {
                     // The receiver's own link checks framing, CRC, MAC and freshness.
                     if let Ok(received) = links[j].accept(&frame)

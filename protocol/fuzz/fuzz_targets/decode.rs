@@ -6,7 +6,7 @@ use libfuzzer_sys::fuzz_target;
 use protocol::{Feed, FrameAccumulator, Link, MAX_FRAME_LEN, RobotId, TeamKey};
 
 fuzz_target!(|data: &[u8]| {
-    let mut link = Link::<16>::new(&TeamKey(*b"hetform fuzz key"), RobotId(0), 0);
+    let mut link = Link::<16>::new(&TeamKey(*b"hetform fuzz key"), RobotId(0));
     let _ = link.accept(data);
     let mut acc = FrameAccumulator::<MAX_FRAME_LEN>::new();
     let mut rest = data;

@@ -21,6 +21,9 @@ pub fn speed() -> impl Strategy<Value = Speed> {
 pub fn slot() -> impl Strategy<Value = Slot> {
     any::<u32>().prop_map(Slot)
 }
+pub fn stamp() -> impl Strategy<Value = Stamp> {
+    (slot(), 0..FRAMES_PER_SLOT).prop_map(|(slot, index)| Stamp { slot, index })
+}
 pub fn role() -> impl Strategy<Value = Role> {
     prop_oneof![Just(Role::Independent), Just(Role::Dependent)]
 }
@@ -65,7 +68,6 @@ pub fn event_kind() -> impl Strategy<Value = EventKind> {
 pub fn message() -> impl Strategy<Value = Message> {
     prop_oneof![
         (
-            slot(),
             coord(),
             coord(),
             angle(),
@@ -73,17 +75,16 @@ pub fn message() -> impl Strategy<Value = Message> {
             Alpha::CODES,
             uncertainty()
         )
-            .prop_map(|(slot, x, y, theta, q, a, uncertainty)| Message::Pose(
-                PoseBroadcast {
-                    slot,
+            .prop_map(
+                |(x, y, theta, q, a, uncertainty)| Message::Pose(PoseBroadcast {
                     x,
                     y,
                     theta,
                     validity: Validity::from_code(q),
                     alpha: Alpha::from_code(a).unwrap(),
                     uncertainty,
-                }
-            )),
+                })
+            ),
         (
             any::<u8>(),
             shape(),
@@ -116,26 +117,32 @@ pub fn message() -> impl Strategy<Value = Message> {
                     offsets: v.into_iter().map(|(x, y)| Offset { x, y }).collect(),
                 })
             ),
-        (slot(), event_kind()).prop_map(|(slot, kind)| Message::Event(TeamEvent { slot, kind })),
-        (any::<u32>(), slot(), any::<u8>(), role(), body()).prop_map(
-            |(nonce, slot, wanted, role, body)| Message::SlotClaim(SlotClaim {
+        event_kind().prop_map(Message::Event),
+        (any::<u32>(), any::<u8>(), role(), body()).prop_map(|(nonce, wanted, role, body)| {
+            Message::SlotClaim(SlotClaim {
                 nonce,
-                slot,
                 wanted: RobotId(wanted),
                 role,
                 body,
             })
-        ),
-        (slot(), coord(), coord(), speed(), speed(), role(), body()).prop_map(
-            |(slot, x, y, vx, vy, role, body)| Message::Heartbeat(Heartbeat {
-                slot,
-                x,
-                y,
-                vx,
-                vy,
-                role,
-                body,
-            })
-        ),
+        }),
+        (
+            (coord(), coord(), speed(), speed()),
+            (role(), body()),
+            (any::<u8>(), any::<u8>(), any::<u8>())
+        )
+            .prop_map(
+                |((x, y, vx, vy), (role, body), (r, v, s))| Message::Heartbeat(Heartbeat {
+                    x,
+                    y,
+                    vx,
+                    vy,
+                    role,
+                    body,
+                    radius: Radius::from_code(r),
+                    top_speed: TopSpeed::from_code(v),
+                    sigma: Sigma::from_code(s),
+                })
+            ),
     ]
 }

@@ -10,7 +10,7 @@ use firmware_core::formation::{Operator, Output, Protocol};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::rng::Rng;
 use firmware_core::time::Instant;
-use protocol::{Alpha, Message, RobotId, Validity};
+use protocol::{Alpha, Frame, Stamp, Validity};
 
 pub struct Bot {
     pub protocol: Protocol,
@@ -29,7 +29,7 @@ pub struct Sim {
     pub rng: Rng,
     pub now_us: i64,
     pub dt_us: i64,
-    air: Vec<(usize, RobotId, Message)>,
+    air: Vec<(usize, Frame)>,
     pub frames_sent: u64,
     pub frames_lost: u64,
 }
@@ -78,7 +78,7 @@ impl Sim {
             }
             let now = self.local_now(i);
             let mut inbox = Vec::new();
-            for (from, id, m) in &air {
+            for (from, frame) in &air {
                 if *from == i {
                     continue;
                 }
@@ -86,7 +86,7 @@ impl Sim {
                     self.frames_lost += 1;
                     continue;
                 }
-                inbox.push((*id, m.clone()));
+                inbox.push(frame.clone());
             }
             let b = &mut self.bots[i];
             let obs = Observation::at(b.pose, b.q);
@@ -100,8 +100,19 @@ impl Sim {
                 b.pose.y += mv.y;
                 b.pose.theta = goal.theta;
             }
-            for m in out.send.iter() {
-                next.push((i, out.id, m.clone()));
+            // The link would stamp and authenticate each frame; the protocol reads the stamp's
+            // slot and the sender.
+            for (index, message) in out.send.iter().enumerate() {
+                let stamp = Stamp {
+                    slot: out.slot,
+                    index: index as u8,
+                };
+                let frame = Frame {
+                    sender: out.id,
+                    stamp,
+                    message: message.clone(),
+                };
+                next.push((i, frame));
                 self.frames_sent += 1;
             }
             b.last = Some(out);

@@ -4,6 +4,11 @@
 use super::*;
 
 impl Protocol {
+    /// Whether this robot's slot clock follows the team's (it has heard a teammate's pose).
+    pub fn is_synced(&self) -> bool {
+        self.synced
+    }
+
     /// The team slot at `now` by this robot's clock.
     // Called from eight places a step, each inlining its 64-bit division: one copy saves ~1 KB of flash.
     #[inline(never)]

@@ -73,6 +73,10 @@ pub struct ProtocolConfig {
     pub role: Role,
     /// The body (sent in heartbeats and claims).
     pub body: Body,
+    /// The body's radius (sent in heartbeats, for teammates to avoid it).
+    pub radius: Radius,
+    /// The body's top speed (sent in heartbeats: how far it can have moved since).
+    pub top_speed: TopSpeed,
     /// Heterogeneous factor α of Definition 2.
     pub alpha: f32,
     /// Feedback gain ε until a formation command sets another.
@@ -112,6 +116,8 @@ impl ProtocolConfig {
             id,
             role,
             body,
+            radius: Radius::from_code(0),
+            top_speed: TopSpeed::from_code(0),
             alpha: 0.0,
             epsilon: 0.2,
             slot_length: Duration::from_millis(500),
@@ -127,6 +133,14 @@ impl ProtocolConfig {
             nonce: 0,
             epoch: Instant::ZERO,
         }
+    }
+
+    /// With the body's radius and top speed as the heartbeats send them (rounded up to the
+    /// wire's codes, saturating at the largest: 2.55 m, 5.1 m/s).
+    pub fn with_footprint(mut self, radius_m: f32, top_speed_m_s: f32) -> Self {
+        self.radius = Radius::from_m(radius_m).unwrap_or(Radius::from_code(u8::MAX));
+        self.top_speed = TopSpeed::from_m_s(top_speed_m_s).unwrap_or(TopSpeed::from_code(u8::MAX));
+        self
     }
 
     /// With heterogeneous factor α.

@@ -11,9 +11,15 @@ impl Protocol {
         factor_of(alpha_code(self.cfg.alpha), validity_code(obs.validity))
     }
 
-    pub(super) fn handle_pose(&mut self, now: Instant, obs: &Observation, idx: usize, p: &PoseBroadcast) {
+    pub(super) fn handle_pose(
+        &mut self,
+        now: Instant,
+        obs: &Observation,
+        idx: usize,
+        theirs: u32,
+        p: &PoseBroadcast,
+    ) {
         let mine = self.slot_at(now);
-        let theirs = p.slot.0;
         if !self.plausible(theirs, mine) {
             // A robot whose own clock went wrong follows the team after three strikes.
             self.out_of_window = self.out_of_window.saturating_add(1);

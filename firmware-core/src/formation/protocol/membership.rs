@@ -56,9 +56,9 @@ impl Protocol {
         }
     }
 
-    pub(super) fn handle_claim(&mut self, now: Instant, claim: &SlotClaim) {
+    pub(super) fn handle_claim(&mut self, now: Instant, theirs: u32, claim: &SlotClaim) {
         let slot = self.slot_at(now);
-        if slot.saturating_sub(claim.slot.0) > self.cfg.silence_limit {
+        if slot.saturating_sub(theirs) > self.cfg.silence_limit {
             return; // stale
         }
         if let Some(Claim::Claiming { wanted, .. }) = self.claim
@@ -98,7 +98,7 @@ impl Protocol {
                             wanted: w as u8,
                             until: slot.saturating_add(self.cfg.claim_slots),
                         });
-                        self.send_claim(slot, w as u8, send);
+                        self.send_claim(w as u8, send);
                     }
                     _ => self.restart_claim(slot),
                 }
@@ -110,16 +110,15 @@ impl Protocol {
                     self.claim = None;
                     self.give_place(wanted as usize);
                 } else {
-                    self.send_claim(slot, wanted, send);
+                    self.send_claim(wanted, send);
                 }
             }
         }
     }
 
-    pub(super) fn send_claim(&self, slot: u32, wanted: u8, send: &mut heapless::Vec<Message, MAX_SEND>) {
+    pub(super) fn send_claim(&self, wanted: u8, send: &mut heapless::Vec<Message, MAX_SEND>) {
         let _ = send.push(Message::SlotClaim(SlotClaim {
             nonce: self.cfg.nonce,
-            slot: Slot(slot),
             wanted: RobotId(wanted),
             role: self.cfg.role,
             body: self.cfg.body,

@@ -14,9 +14,9 @@ use crate::geometry::{Pose, Vec2, wrap_angle};
 use crate::inplace::{init_array, init_fields};
 use crate::time::{Duration, Instant};
 use protocol::{
-    Alpha, Angle, Body, Coord, EventKind, FormationCommand, FormationOffsets, Gain, Heartbeat,
-    Length, Message, OFFSETS_PER_MESSAGE, Offset, Period, PoseBroadcast, PoseUncertainty, RobotId,
-    Role, Shape, Slot, SlotClaim, Speed, Validity,
+    Alpha, Angle, Body, Coord, EventKind, FormationCommand, FormationOffsets, Frame, Gain,
+    Heartbeat, Length, Message, OFFSETS_PER_MESSAGE, Offset, Period, PoseBroadcast,
+    PoseUncertainty, Radius, RobotId, Role, Shape, Slot, SlotClaim, Speed, TopSpeed, Validity,
 };
 
 mod clock;
@@ -308,22 +308,19 @@ impl Protocol {
     }
 
     /// Handles, then polls: the whole step for a list of received messages.
-    pub fn step(
-        &mut self,
-        now: Instant,
-        obs: &Observation,
-        inbox: &[(RobotId, Message)],
-    ) -> Output {
-        for (sender, message) in inbox {
-            self.handle(now, obs, *sender, message);
+    pub fn step(&mut self, now: Instant, obs: &Observation, inbox: &[Frame]) -> Output {
+        for frame in inbox {
+            self.handle(now, obs, frame);
         }
         self.poll(now, obs)
     }
 
-    /// Handles one received (authenticated, decoded) message from `sender`.
-    pub fn handle(&mut self, now: Instant, obs: &Observation, sender: RobotId, message: &Message) {
+    /// Handles one received (authenticated, decoded) frame: its sender, the slot it was sent in,
+    /// and its message.
+    pub fn handle(&mut self, now: Instant, obs: &Observation, frame: &Frame) {
+        let (sender, theirs, message) = (frame.sender, frame.stamp.slot.0, &frame.message);
         if let Message::SlotClaim(claim) = message {
-            self.handle_claim(now, claim);
+            self.handle_claim(now, theirs, claim);
             return;
         }
         let Some(idx) =
@@ -332,10 +329,10 @@ impl Protocol {
             return;
         };
         match message {
-            Message::Pose(p) => self.handle_pose(now, obs, idx, p),
-            Message::Heartbeat(h) => {
+            Message::Pose(p) => self.handle_pose(now, obs, idx, theirs, p),
+            Message::Heartbeat(_) => {
                 let slot = self.slot_at(now);
-                if self.plausible(h.slot.0, slot) {
+                if self.plausible(theirs, slot) {
                     self.hear(idx, slot);
                 }
             }
@@ -345,7 +342,7 @@ impl Protocol {
                 self.handle_command(c);
             }
             Message::FormationOffsets(o) => self.handle_offsets(o),
-            Message::Event(e) => match e.kind {
+            Message::Event(kind) => match kind {
                 EventKind::Halt => self.halted = true,
                 EventKind::Resume => self.halted = false,
                 EventKind::GoalReached => self.stop_route(),
@@ -380,7 +377,7 @@ impl Protocol {
             self.heartbeat(slot, obs, &mut send);
         }
         if mine && now >= broadcast_at && self.broadcast_slot != Some(slot) {
-            if let Some(pose) = self.pose_message(slot, obs) {
+            if let Some(pose) = self.pose_message(obs) {
                 let _ = send.push(Message::Pose(pose));
                 self.stats.broadcasts = self.stats.broadcasts.saturating_add(1);
             }

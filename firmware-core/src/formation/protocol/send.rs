@@ -4,7 +4,12 @@
 use super::*;
 
 impl Protocol {
-    pub(super) fn heartbeat(&self, slot: u32, obs: &Observation, send: &mut heapless::Vec<Message, MAX_SEND>) {
+    pub(super) fn heartbeat(
+        &self,
+        slot: u32,
+        obs: &Observation,
+        send: &mut heapless::Vec<Message, MAX_SEND>,
+    ) {
         let every = self.cfg.heartbeat_every;
         if every == 0 || !slot.is_multiple_of(every) {
             return;
@@ -17,20 +22,23 @@ impl Protocol {
         ) else {
             return;
         };
+        let u = obs.uncertainty;
         let _ = send.push(Message::Heartbeat(Heartbeat {
-            slot: Slot(slot),
             x,
             y,
             vx,
             vy,
             role: self.cfg.role,
             body: self.cfg.body,
+            radius: self.cfg.radius,
+            top_speed: self.cfg.top_speed,
+            // Codes are monotone in σ: the larger code is the worse axis.
+            sigma: u.sigma_x.max(u.sigma_y),
         }));
     }
 
-    pub(super) fn pose_message(&self, slot: u32, obs: &Observation) -> Option<PoseBroadcast> {
+    pub(super) fn pose_message(&self, obs: &Observation) -> Option<PoseBroadcast> {
         Some(PoseBroadcast {
-            slot: Slot(slot),
             x: Coord::from_m(obs.estimate.x).ok()?,
             y: Coord::from_m(obs.estimate.y).ok()?,
             theta: Angle::from_rad(obs.estimate.theta).ok()?,
