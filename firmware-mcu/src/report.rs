@@ -1,7 +1,8 @@
-//! One JSON line over semihosting, without `core::fmt` (which would add several KiB to the robot
-//! image's flash figure): integers, fixed-point numbers, booleans.
+//! One JSON line on the chip's report line (semihosting, or the STM32F405's UART), without
+//! `core::fmt` (which would add several KiB to the robot image's flash figure): integers,
+//! fixed-point numbers, booleans.
 
-use cortex_m_semihosting::{debug, hio};
+pub use crate::chip::exit;
 
 /// A JSON object being written into a fixed buffer; [`Json::print`] sends it as one line.
 #[derive(Debug)]
@@ -116,24 +117,16 @@ impl Json {
         self
     }
 
-    /// Closes the object and writes it to the host's stdout as one line.
+    /// Closes the object and writes it to the report line as one line.
     pub fn print(&mut self) {
         self.raw(b"}\n");
-        if let Ok(mut out) = hio::hstdout() {
-            let _ = out.write_all(&self.buf[..self.len]);
-        }
+        crate::chip::write(&self.buf[..self.len]);
     }
-}
 
-/// Ends the QEMU run with this status (semihosting `SYS_EXIT`).
-pub fn exit(pass: bool) -> ! {
-    debug::exit(if pass {
-        debug::EXIT_SUCCESS
-    } else {
-        debug::EXIT_FAILURE
-    });
-    // Not reached under QEMU; a real board without a debugger would stop here.
-    loop {
-        cortex_m::asm::wfi();
+    /// The chip's name and what its start-up did: `board`, `sysclk_hz`, `clocks_configured`.
+    pub fn chip(&mut self, boot: &crate::chip::Boot) -> &mut Self {
+        self.text("board", crate::chip::BOARD)
+            .uint("sysclk_hz", boot.sysclk_hz as u64)
+            .boolean("clocks_configured", boot.clocks_configured)
     }
 }

@@ -16,10 +16,12 @@ use firmware_core::localization::{Covariance2, FilterConfig, ParticleFilter, Tea
 use firmware_core::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget};
 use firmware_core::time::{Duration, Instant};
 use firmware_mcu::board::PortRunner;
+use firmware_mcu::chip;
 use firmware_mcu::measure::{self, Counter};
 use firmware_mcu::report::{Json, exit};
 use firmware_mcu::team::{self, Echo, PARTICLES, SCALE, SHAPE, STEP, TEAM};
 use firmware_mcu::world::{self, Eyes, World};
+#[cfg(not(feature = "stm32f405"))]
 use panic_semihosting as _;
 use protocol::*;
 
@@ -48,12 +50,14 @@ fn phase<R>(name: &str, f: impl FnOnce() -> R) -> R {
 
 #[entry]
 fn main() -> ! {
+    let chip = chip::init();
     measure::paint_stack();
     let Some(mut cp) = cortex_m::Peripherals::take() else {
         exit(false)
     };
     let c = Counter::new(&mut cp.SYST);
     let mut j = Json::new();
+    j.chip(&chip);
     j.uint("instructions_per_tick_milli", c.per_tick_milli() as u64);
     j.uint("particles", N as u64)
         .uint("max_robots", MAX_ROBOTS as u64);

@@ -20,9 +20,11 @@ use firmware_mcu::board::PortRunner;
 use firmware_mcu::report::{Json, exit};
 use firmware_mcu::team::{self, Echo, PARTICLES, STEP, TEAM};
 use firmware_mcu::world::{Eyes, World};
-use firmware_mcu::{measure, world};
+use firmware_mcu::{chip, measure, world};
 use protocol::Role;
 
+// (The STM32F405's chip module has its own, which reports on the UART.)
+#[cfg(not(feature = "stm32f405"))]
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo) -> ! {
     exit(false)
@@ -52,6 +54,8 @@ fn control_step(robot: &mut PortRunner<PARTICLES>, now: Instant) -> Outputs {
 
 #[entry]
 fn main() -> ! {
+    // Clocks and the report line first: their stack is not the firmware's.
+    let chip = chip::init();
     measure::paint_stack();
     let Some((start, places)) = team::scene() else {
         exit(false)
@@ -103,6 +107,7 @@ fn main() -> ! {
     let pass = worst_late_error < 0.15 && formation_error < 0.2 && c.sightings_used > 0;
     Json::new()
         .boolean("pass", pass)
+        .chip(&chip)
         .uint("robot_steps", steps as u64)
         .num("robot_localization_error_m", worst_late_error)
         .num("robot_formation_error_m", formation_error)

@@ -25,9 +25,11 @@ use firmware_core::formation::Rotation;
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::time::Instant;
 use firmware_mcu::board::PortRunner;
+use firmware_mcu::chip;
 use firmware_mcu::report::{Json, exit};
 use firmware_mcu::team::{self, PARTICLES, SHAPE, STEP, TEAM};
 use firmware_mcu::world::{self, BODY_RADIUS, Eyes, World};
+#[cfg(not(feature = "stm32f405"))]
 use panic_semihosting as _;
 use protocol::{RobotId, Role, Shape};
 
@@ -61,6 +63,7 @@ const TRACK_DEPENDENT_M: f32 = 0.3;
 
 #[entry]
 fn main() -> ! {
+    let chip = chip::init();
     let mut runners: heapless::Vec<PortRunner<PARTICLES>, TEAM> = heapless::Vec::new();
     for (i, (&role, &start)) in ROLES.iter().zip(STARTS.iter()).enumerate() {
         let Some(r) = team::runner(i as u8, role, start) else {
@@ -120,6 +123,7 @@ fn main() -> ! {
 
     let mut j = Json::new();
     j.boolean("pass", pass)
+        .chip(&chip)
         .boolean("selftest_converged", converged)
         .boolean("selftest_tracked", tracked)
         .boolean("selftest_apart", apart)

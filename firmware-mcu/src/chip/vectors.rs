@@ -1,4 +1,4 @@
-//! The board's interrupt vectors: the mps2-an386 wires 32 external interrupts to the NVIC.
+//! The mps2-an386's interrupt vectors: the board wires 32 external interrupts to the NVIC.
 //!
 //! Without its `device` feature cortex-m-rt fills the table for the largest ARMv7-M part,
 //! 240 vectors (960 bytes of flash). With it, the table is ours, sized for the board; a real
