@@ -65,16 +65,18 @@ impl World {
             .iter()
             .map(|b| b.spec.radius)
             .fold(0.0, f64::max);
-        let landmark_positions: Vec<P2> = world.landmarks.iter().map(|l| l.1).collect();
-        world.landmark_grid.rebuild(landmark_positions);
+        let landmarks = &world.landmarks;
+        world
+            .landmark_grid
+            .rebuild(landmarks.len(), |k| landmarks[k].1);
         world.reindex();
         world
     }
 
     /// Rebuilds the spatial grid from the bodies' positions.
     pub fn reindex(&mut self) {
-        let positions: Vec<P2> = self.bodies.iter().map(|b| b.position).collect();
-        self.grid.rebuild(positions);
+        let bodies = &self.bodies;
+        self.grid.rebuild(bodies.len(), |i| bodies[i].position);
     }
 
     /// Moves every live body by its actuation for `dt` seconds, within its limits. A body that
@@ -116,19 +118,18 @@ impl World {
                 }
             }
             let me = self.bodies[i].position;
-            let mut near = Vec::new();
-            self.grid.near(me, reach, |j| near.push(j));
-            for j in near {
+            let bodies = &self.bodies;
+            self.grid.near(me, reach, |j| {
                 if j == i {
-                    continue;
+                    return;
                 }
-                let other = &self.bodies[j];
+                let other = &bodies[j];
                 let gap = p.dist(other.position) - r - other.spec.radius;
                 if gap < 0.0 {
                     touching.insert((i.min(j), i.max(j)));
                     blocked |= p.dist(other.position) < me.dist(other.position);
                 }
-            }
+            });
             let body = &mut self.bodies[i];
             if blocked {
                 body.velocity = P2::default();

@@ -109,16 +109,19 @@ impl World {
         }
         let mut due = Vec::new();
         for (j, rx) in receivers.iter_mut().enumerate() {
-            let mut waiting = VecDeque::new();
-            while let Some((left, frame)) = rx.in_flight.pop_front() {
+            // In place, oldest first: frames still waiting go round to the back in their order
+            // (the deque keeps its buffer from step to step).
+            for _ in 0..rx.in_flight.len() {
+                let Some((left, frame)) = rx.in_flight.pop_front() else {
+                    break;
+                };
                 if left == 0 {
                     rx.delivered += 1;
                     due.push((j, frame));
                 } else {
-                    waiting.push_back((left - 1, frame));
+                    rx.in_flight.push_back((left - 1, frame));
                 }
             }
-            rx.in_flight = waiting;
         }
         due
     }
