@@ -417,6 +417,9 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
     };
     let dt = STEP.secs_f32();
     let mut k = 0i64;
+    // The phase being profiled: its windows hold the control steps alone, not the on-chip
+    // world's rendering or the scripted teammates' encoding between them.
+    let window = core::cell::Cell::new(false);
     let mut step = |robot: &mut PortRunner<N>,
                     world: &mut World<TEAM>,
                     frames: &[RadioPayload],
@@ -426,16 +429,20 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
         k += 1;
         world::deliver(robot, frames);
         world.sense(0, robot, scan);
+        if window.get() {
+            measure::profile_start();
+        }
         let (n, _) = c.count(|| robot.poll(now));
+        if window.get() {
+            measure::profile_stop();
+        }
         world.act(0, robot, dt);
         robot.radio.outbox.clear();
         n
     };
     let now_of = |k: i64| Instant::from_micros(k * STEP.micros());
 
-    if profiling("closed") {
-        measure::profile_start();
-    }
+    window.set(profiling("closed"));
     let mut closed = Stats::default();
     let mut closed_scan = Stats::default();
     for i in 0..600 {
@@ -452,10 +459,7 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
         }
     }
 
-    measure::profile_stop();
-    if profiling("representative") {
-        measure::profile_start();
-    }
+    window.set(profiling("representative"));
     world.camera.max_sightings = 2;
     let mut representative = Stats::default();
     for i in 0..40 {
@@ -464,10 +468,7 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
         representative.add(step(robot, &mut world, &frames, false));
     }
 
-    measure::profile_stop();
-    if profiling("worst") {
-        measure::profile_start();
-    }
+    window.set(profiling("worst"));
     world.camera.max_sightings = 8;
     world.camera.half_fov = core::f32::consts::PI;
     let mut worst = Stats::default();
@@ -482,7 +483,6 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
         echoes[1].heartbeat(now, &mut frames);
         worst.add(step(robot, &mut world, &frames, true));
     }
-    measure::profile_stop();
     j.uint("control_step", representative.mean())
         .uint("control_step_representative_max", representative.max as u64)
         .uint("control_step_closed_loop_mean", closed.mean())
