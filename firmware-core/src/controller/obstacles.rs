@@ -58,29 +58,34 @@ const TEAMMATE_STRAY_M_S: f32 = 0.2;
 const TEAMMATE_STRAY_MAX_M: f32 = 0.3;
 
 impl<const N: usize> Controller<N> {
-    /// A teammate's body radius, from its heartbeat: the one place that reads it (the body
-    /// class's radius today; the heartbeat's own `radius` with frame v2).
+    /// A teammate's body radius, from its heartbeat (frame v2 carries it, rounded up): the one
+    /// place that reads it.
     pub(super) fn teammate_radius(&self, hb: &Heartbeat) -> f32 {
-        self.config
-            .teammate_radius_m
-            .get(hb.body as usize)
-            .copied()
-            .unwrap_or(self.config.radius_m)
+        hb.radius.m()
     }
 
-    /// A teammate's body radius by id: from its heartbeat if one was heard, else the larger
-    /// body's.
+    /// A teammate's body radius by id: from its heartbeat if one was heard, else the largest
+    /// heard from any teammate (or this robot's own, if none was).
     pub(super) fn teammate_radius_of(&self, id: RobotId) -> f32 {
         match self.teammates.get(id.index()).and_then(|t| t.heartbeat) {
             Some((hb, _)) => self.teammate_radius(&hb),
-            None => self.config.teammate_radius_m[0].max(self.config.teammate_radius_m[1]),
+            None => self
+                .teammates
+                .iter()
+                .filter_map(|t| t.heartbeat.map(|(hb, _)| self.teammate_radius(&hb)))
+                .fold(self.config.radius_m, f32::max),
         }
     }
 
-    /// A teammate's position σ, metres: the worst axis of the covariance it last broadcast;
-    /// `None` when it has not said.
+    /// A teammate's position σ, metres: the worst-axis σ of its latest heartbeat, else of the
+    /// covariance it last broadcast with its pose; `None` when it has said it does not know, or
+    /// nothing.
     fn teammate_sigma(&self, i: usize) -> Option<f32> {
-        let belief = self.teammates.get(i)?.belief?;
+        let mate = self.teammates.get(i)?;
+        if let Some((hb, _)) = mate.heartbeat {
+            return (hb.sigma != protocol::Sigma::UNKNOWN).then(|| hb.sigma.m());
+        }
+        let belief = mate.belief?;
         Some(fastmath::sqrt(belief.covariance.max_eigenvalue().max(0.0)))
     }
 

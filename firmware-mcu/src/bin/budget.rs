@@ -16,10 +16,12 @@ use firmware_core::localization::{Covariance2, FilterConfig, ParticleFilter, Tea
 use firmware_core::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget};
 use firmware_core::time::{Duration, Instant};
 use firmware_mcu::board::PortRunner;
+use firmware_mcu::chip;
 use firmware_mcu::measure::{self, Counter};
 use firmware_mcu::report::{Json, exit};
 use firmware_mcu::team::{self, Echo, PARTICLES, SCALE, SHAPE, STEP, TEAM};
 use firmware_mcu::world::{self, Eyes, World};
+#[cfg(not(feature = "stm32f405"))]
 use panic_semihosting as _;
 use protocol::*;
 
@@ -48,12 +50,14 @@ fn phase<R>(name: &str, f: impl FnOnce() -> R) -> R {
 
 #[entry]
 fn main() -> ! {
+    let chip = chip::init();
     measure::paint_stack();
     let Some(mut cp) = cortex_m::Peripherals::take() else {
         exit(false)
     };
     let c = Counter::new(&mut cp.SYST);
     let mut j = Json::new();
+    j.chip(&chip);
     j.uint("instructions_per_tick_milli", c.per_tick_milli() as u64);
     j.uint("particles", N as u64)
         .uint("max_robots", MAX_ROBOTS as u64);
@@ -227,8 +231,7 @@ fn formation(c: &Counter, j: &mut Json) -> bool {
     for k in 0..rounds {
         let slot = 1 + 4 * k; // robot 1's slot
         let at = Instant::from_micros(slot as i64 * 500_000 + 150_000);
-        let msg = Message::Pose(PoseBroadcast {
-            slot: Slot(slot),
+        let message = Message::Pose(PoseBroadcast {
             x: Coord::from_m(1.6).unwrap_or(Coord::ZERO),
             y: Coord::from_m(0.9).unwrap_or(Coord::ZERO),
             theta: Angle::ZERO,
@@ -236,7 +239,15 @@ fn formation(c: &Counter, j: &mut Json) -> bool {
             alpha: Alpha::ZERO,
             uncertainty: PoseUncertainty::UNKNOWN,
         });
-        let inbox = [(RobotId(1), msg)];
+        let stamp = Stamp {
+            slot: Slot(slot),
+            index: 0,
+        };
+        let inbox = [Frame {
+            sender: RobotId(1),
+            stamp,
+            message,
+        }];
         with_pose += c.count(|| p.step(at, &obs, black_box(&inbox))).0;
         let later = at + Duration::from_millis(50);
         poll_only += c.count(|| p.step(later, &obs, &[])).0;
@@ -335,10 +346,9 @@ fn perception(c: &Counter, j: &mut Json) -> bool {
 /// Encode + authenticate and verify + decode of a pose frame.
 fn link(c: &Counter, j: &mut Json) -> bool {
     let key = TeamKey(*b"hetform team key");
-    let mut tx = Link::<MAX_ROBOTS>::new(&key, RobotId(1), 0);
-    let mut rx = Link::<MAX_ROBOTS>::new(&key, RobotId(2), 0);
+    let mut tx = Link::<MAX_ROBOTS>::new(&key, RobotId(1));
+    let mut rx = Link::<MAX_ROBOTS>::new(&key, RobotId(2));
     let pose = Message::Pose(PoseBroadcast {
-        slot: Slot(1234),
         x: Coord::from_code(-12_345).unwrap_or(Coord::ZERO),
         y: Coord::from_code(6_789).unwrap_or(Coord::ZERO),
         theta: Angle::from_code(-1500).unwrap_or(Angle::ZERO),
@@ -352,8 +362,9 @@ fn link(c: &Counter, j: &mut Json) -> bool {
     let calls = 16u32;
     let mut i = 0usize;
     let encode = c.mean(calls, || {
+        // One frame a slot, as a pose broadcast is.
         let f = tx
-            .encode(black_box(&pose), &mut wire)
+            .encode(Slot(1234 + i as u32), black_box(&pose), &mut wire)
             .map(|w| w.len())
             .unwrap_or(0);
         frames[i % 16][..f].copy_from_slice(&wire[..f]);
@@ -426,6 +437,9 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
     };
     let dt = STEP.secs_f32();
     let mut k = 0i64;
+    // The phase being profiled: its windows hold the control steps alone, not the on-chip
+    // world's rendering or the scripted teammates' encoding between them.
+    let window = core::cell::Cell::new(false);
     let mut step = |robot: &mut PortRunner<N>,
                     world: &mut World<TEAM>,
                     frames: &[RadioPayload],
@@ -435,16 +449,20 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
         k += 1;
         world::deliver(robot, frames);
         world.sense(0, robot, scan);
+        if window.get() {
+            measure::profile_start();
+        }
         let (n, _) = c.count(|| robot.poll(now));
+        if window.get() {
+            measure::profile_stop();
+        }
         world.act(0, robot, dt);
         robot.radio.outbox.clear();
         n
     };
     let now_of = |k: i64| Instant::from_micros(k * STEP.micros());
 
-    if profiling("closed") {
-        measure::profile_start();
-    }
+    window.set(profiling("closed"));
     let mut closed = Stats::default();
     let mut closed_scan = Stats::default();
     for i in 0..600 {
@@ -461,10 +479,7 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
         }
     }
 
-    measure::profile_stop();
-    if profiling("representative") {
-        measure::profile_start();
-    }
+    window.set(profiling("representative"));
     world.camera.max_sightings = 2;
     let mut representative = Stats::default();
     for i in 0..40 {
@@ -473,10 +488,7 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
         representative.add(step(robot, &mut world, &frames, false));
     }
 
-    measure::profile_stop();
-    if profiling("worst") {
-        measure::profile_start();
-    }
+    window.set(profiling("worst"));
     world.camera.max_sightings = 8;
     world.camera.half_fov = core::f32::consts::PI;
     let mut worst = Stats::default();
@@ -491,7 +503,6 @@ fn control_steps(c: &Counter, j: &mut Json) -> bool {
         echoes[1].heartbeat(now, &mut frames);
         worst.add(step(robot, &mut world, &frames, true));
     }
-    measure::profile_stop();
     j.uint("control_step", representative.mean())
         .uint("control_step_representative_max", representative.max as u64)
         .uint("control_step_closed_loop_mean", closed.mean())

@@ -292,13 +292,6 @@ impl Simulation {
         let teams: Vec<usize> = setups.iter().map(|s| s.team).collect();
         for setup in &setups {
             let members = teams.iter().filter(|&&t| t == setup.team).count();
-            // Each body class's largest radius in the team: what the robots assume of a teammate
-            // of that class (the heartbeat carries only the class until frame v2).
-            let mut teammate_radius_m = [0.0f32; 2];
-            for o in setups.iter().filter(|o| o.team == setup.team) {
-                let k = usize::from(o.body.kind != crate::world::body::BodyKind::Wheeled);
-                teammate_radius_m[k] = teammate_radius_m[k].max(o.body.radius as f32);
-            }
             let team = TeamSetup {
                 members,
                 epsilon: scenario.protocol.epsilon,
@@ -310,7 +303,6 @@ impl Simulation {
                 bounds,
                 passage,
                 seed,
-                teammate_radius_m,
             };
             let config = controller_config(setup, &team);
             let runner = AnyRunner::new(setup.particles, config)
