@@ -136,9 +136,10 @@ pub struct TeammateAvoidance {
     /// σ (each worst-axis σ bounds its projection); k = 2 covers 97.7 % of it on the side that
     /// matters.
     pub sigma_k: f32,
-    /// The most that inflation adds, metres: a teammate whose σ is larger (or unknown) is placed
-    /// no better by its heartbeat, and a disc grown past a formation's spacing would push every
-    /// neighbour's target away; this robot's laser, camera and bumpers take over there.
+    /// The most that inflation adds, metres: the safety margin's own size, so that a teammate's
+    /// clearance at most doubles. A teammate whose σ is larger (or unknown) is placed no better
+    /// by its heartbeat, and a disc grown further pushes the formation's neighbouring targets
+    /// away (the team no longer converges); this robot's laser, camera and bumpers take over.
     pub inflation_cap_m: f32,
     /// Slack of the association gate beyond k·σ, metres: a fitted centre's error plus a
     /// heartbeat's extrapolation error over its age.
@@ -152,11 +153,11 @@ pub struct TeammateAvoidance {
 }
 
 impl TeammateAvoidance {
-    /// k = 2, inflation at most 0.5 m, a 0.15 m association slack, 6 cm of size tolerance, and
+    /// k = 2, inflation at most 0.1 m (the default safety margin), a 0.15 m association slack, 6 cm of size tolerance, and
     /// half a second of memory (two laser scans at 5 Hz, five camera frames).
     pub const DEFAULT: Self = Self {
         sigma_k: 2.0,
-        inflation_cap_m: 0.5,
+        inflation_cap_m: 0.1,
         association_slack_m: 0.15,
         size_tolerance_m: 0.06,
         seen_memory: Duration::from_millis(500),
