@@ -19,6 +19,14 @@
 //! fitted centre of a static post wanders as the robot's view of it changes: below it the object
 //! is taken as static. The velocity is capped at `max_speed`.
 //!
+//! # How the avoider uses it
+//! In eq. 5's time-variable radius, and only there: the scan circle grows by τ·|v_object|, so
+//! the avoider's radius R + R_robot + d + τ·|v_robot| bounds eq. 5's R + R_robot + d + τ·|v̄|
+//! (|v̄| ≤ |v_robot| + |v_object|). The circle is not given the velocity to ride along with or to
+//! brake against: an estimate of a few scans is not sure enough for that (the ends of a wall seen
+//! at a grazing angle break off into small clusters that slide along it with the robot's view,
+//! and a closing speed that is not there would stop a robot beside a wall).
+//!
 //! Positions are in the world frame of the robot's own estimate: a robot whose estimate jumps sees
 //! static objects jump too, which the gate and `still_speed` absorb for the small corrections of a
 //! localized robot.
@@ -30,7 +38,7 @@
 //! teammate's id from the start.
 
 use super::geom::{MAX_COORD_M, MAX_SIZE_M, norm, norm2, vec_within};
-use super::obstacle::{ObstacleSource, Obstacles, Shape};
+use super::obstacle::{Obstacle, ObstacleSource, Obstacles, Shape};
 use crate::config::MAX_TRACKS;
 use crate::geometry::Vec2;
 use crate::time::{Duration, Instant};
@@ -167,13 +175,14 @@ impl Tracker {
     }
 
     /// Follows the scan's circles (obstacles of source [`ObstacleSource::Scan`] in `scan`) at
-    /// `now`, and gives each its track's velocity. Segments (walls) are not tracked: they stay
-    /// static. Returns, for each obstacle of `scan`, the index of its track (for circles that got
-    /// one).
+    /// `now`, and grows each by its track's speed times `reaction_time` (eq. 5's τ, see the
+    /// module documentation). Segments (walls) are not tracked: they stay static. Returns, for
+    /// each obstacle of `scan`, the index of its track (for circles that got one).
     pub fn update(
         &mut self,
         now: Instant,
         params: &TrackerParams,
+        reaction_time: f32,
         scan: &mut Obstacles,
     ) -> heapless::Vec<Option<u8>, { crate::config::MAX_OBSTACLES }> {
         let params = checked(params);
@@ -193,10 +202,18 @@ impl Tracker {
                 }
             };
             let k = self.observe(now, &params, centre, radius, &mut taken);
-            if let Some(t) = k.and_then(|k| self.tracks.get(k))
-                && let Ok(moving) = o.with_velocity(t.velocity_for(&params))
-            {
-                *o = moving;
+            if let Some(t) = k.and_then(|k| self.tracks.get(k)) {
+                let speed = norm(t.velocity_for(&params));
+                if speed > 0.0
+                    && reaction_time > 0.0
+                    && let Ok(grown) = Obstacle::circle(
+                        ObstacleSource::Scan,
+                        centre,
+                        radius + reaction_time.clamp(0.0, 10.0) * speed,
+                    )
+                {
+                    *o = grown;
+                }
             }
             let _ = out.push(k.map(|k| k as u8));
         }
@@ -329,8 +346,8 @@ impl Tracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::avoidance::Obstacle;
 
+    const TAU: f32 = 0.3;
     const P: TrackerParams = TrackerParams {
         max_speed: 1.5,
         gate_m: 0.15,
@@ -359,11 +376,15 @@ mod tests {
             // The post's fitted centre jitters by a centimetre.
             let jitter = if k % 2 == 0 { 0.01 } else { -0.01 };
             let mut s = scan_of(&[(mover, 0.2), (Vec2::new(-2.0, 0.5 + jitter), 0.3)]);
-            tr.update(t, &P, &mut s);
+            tr.update(t, &P, TAU, &mut s);
             if k >= 8 {
-                let got = s.as_slice()[0].velocity();
+                let got = tr.tracks()[0].velocity_for(&P);
                 assert!((got - v).norm() < 0.05, "step {k}: {got:?}");
-                assert_eq!(s.as_slice()[1].velocity(), Vec2::zeros());
+                assert_eq!(tr.tracks()[1].velocity_for(&P), Vec2::zeros());
+                // The mover's circle grows by τ·|v|; the post's does not.
+                let grown = s.as_slice()[0].size() - 0.2;
+                assert!((grown - TAU * got.norm()).abs() < 1e-4, "{grown}");
+                assert_eq!(s.as_slice()[1].size(), 0.3);
             }
         }
         assert_eq!(tr.tracks().len(), 2);
@@ -373,16 +394,16 @@ mod tests {
     fn unconfirmed_tracks_are_still_and_old_ones_dropped() {
         let mut tr = Tracker::new();
         let mut s = scan_of(&[(Vec2::new(0.0, 0.0), 0.2)]);
-        tr.update(Instant::ZERO, &P, &mut s);
+        tr.update(Instant::ZERO, &P, TAU, &mut s);
         let mut s = scan_of(&[(Vec2::new(0.1, 0.0), 0.2)]);
-        tr.update(Instant::from_micros(200_000), &P, &mut s);
+        tr.update(Instant::from_micros(200_000), &P, TAU, &mut s);
         assert_eq!(
             s.as_slice()[0].velocity(),
             Vec2::zeros(),
             "two hits: not yet"
         );
         let mut empty = Obstacles::new();
-        tr.update(Instant::from_micros(2_000_000), &P, &mut empty);
+        tr.update(Instant::from_micros(2_000_000), &P, TAU, &mut empty);
         assert!(tr.tracks().is_empty());
     }
 
@@ -392,7 +413,7 @@ mod tests {
         for k in 0..(MAX_TRACKS + 3) {
             let t = Instant::from_micros(k as i64 * 10_000);
             let mut s = scan_of(&[(Vec2::new(k as f32 * 3.0, 0.0), 0.2)]);
-            let idx = tr.update(t, &P, &mut s);
+            let idx = tr.update(t, &P, TAU, &mut s);
             assert!(idx[0].is_some());
         }
         assert_eq!(tr.tracks().len(), MAX_TRACKS);
@@ -409,7 +430,7 @@ mod tests {
         tr.observe_identified(Instant::ZERO, &P, RobotId(3), Vec2::new(1.0, 1.0), 0.25);
         let mut s = scan_of(&[(Vec2::new(1.05, 1.0), 0.25)]);
         assert_eq!(P, TrackerParams::default());
-        tr.update(Instant::from_micros(100_000), &P, &mut s);
+        tr.update(Instant::from_micros(100_000), &P, TAU, &mut s);
         assert_eq!(tr.tracks().len(), 1);
         assert_eq!(tr.tracks()[0].teammate, Some(RobotId(3)));
         // Bad inputs change nothing.

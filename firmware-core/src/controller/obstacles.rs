@@ -29,12 +29,15 @@
 //! position, and never a return closer than the robot's stopping distance plus its safety
 //! margin.
 //!
-//! # Robots of other teams
-//! They cannot be heard (a team's frames are authenticated with its key), so they are avoided as
-//! what a laser sees of them: tracked scan objects, whose velocities the tracker measures. No key,
-//! no protocol between teams and no trust in another team's word is needed, and it works as well
-//! against any moving thing that is not a robot. A robot without a laser sees no other team's
-//! robots; the ones with lasers avoid it, and its bumpers catch the rest.
+//! # Robots of other teams, and no radio
+//! Other teams' robots cannot be heard (a team's frames are authenticated with its key), so they
+//! are avoided as what a laser sees of them: scan circles, re-seen every scan, followed by the
+//! tracker. No key, no protocol between teams and no trust in another team's word is needed, and
+//! it works as well against any moving thing that is not a robot. While no teammate is heard
+//! (the radio is down) the tracked speeds also grow the circles by τ·|v| (eq. 5's radius); with
+//! the radio up they do not (see `perceive_scan`), so another team's robot is avoided at the size
+//! it is seen, re-placed at the scan rate. A robot without a laser sees no other team's robots;
+//! the ones with lasers avoid it, and its bumpers catch the rest.
 
 use super::{Controller, mission};
 use crate::avoidance::{Obstacle, ObstacleSource};
@@ -51,6 +54,11 @@ const STATIC_COMFORT_M: f32 = 0.2;
 /// How far beyond its body a teammate's believed position may be from its cluster for the
 /// passage detector's mask, metres: a heartbeat is a fraction of a second old.
 const TEAMMATE_MASK_REACH_M: f32 = 0.3;
+
+/// The most the association gate widens with both robots' uncertainty, metres: a teammate's
+/// reach in the beam mask before association (its radius + 0.3 m, for the larger body), so a
+/// cluster that mask would have hidden can still be recognised as the teammate.
+const ASSOCIATION_CAP_M: f32 = 0.5;
 
 /// How fast a teammate may stray from its last heartbeat's velocity, m/s, and how much its disc
 /// may grow from that, metres (see `build_obstacles`).
@@ -89,15 +97,28 @@ impl<const N: usize> Controller<N> {
         Some(fastmath::sqrt(belief.covariance.max_eigenvalue().max(0.0)))
     }
 
-    /// The uncertainty term k·√(σ_me² + σ_them²), capped: by how much a heartbeat-only
-    /// teammate's disc grows, and the association gate's width beyond its slack.
-    fn uncertainty_m(&self, i: usize) -> f32 {
+    /// The uncertainty term k·√(σ_me² + σ_them²), at most `cap` (and `cap` when the teammate
+    /// has not said its σ).
+    fn uncertainty_within(&self, i: usize, cap: f32) -> f32 {
         let t = &self.config.teammate_avoidance;
         let Some(them) = self.teammate_sigma(i) else {
-            return t.inflation_cap_m;
+            return cap;
         };
         let rel = fastmath::sqrt(self.sigma_me * self.sigma_me + them * them);
-        (t.sigma_k * rel).min(t.inflation_cap_m)
+        (t.sigma_k * rel).min(cap)
+    }
+
+    /// By how much a heartbeat-only teammate's disc grows: the uncertainty term within the
+    /// inflation cap.
+    fn uncertainty_m(&self, i: usize) -> f32 {
+        self.uncertainty_within(i, self.config.teammate_avoidance.inflation_cap_m)
+    }
+
+    /// The association gate's width beyond its slack: the uncertainty term within
+    /// [`ASSOCIATION_CAP_M`]. A wide gate risks only taking an unknown body for a teammate, which
+    /// is then still avoided where the laser sees it.
+    fn association_width_m(&self, i: usize) -> f32 {
+        self.uncertainty_within(i, ASSOCIATION_CAP_M)
     }
 
     /// How far from the obstacles' surfaces a touch may be and still be of one of them, metres.
@@ -180,9 +201,19 @@ impl<const N: usize> Controller<N> {
             &self.config.extract,
             &mut self.scan_obstacles,
         );
+        // Tracked speeds grow the scan's circles (eq. 5's radius) while no teammate is heard:
+        // then the robots around are what the laser sees. With the radio up they are placed by
+        // their heartbeats, and the speeds of what else the scan holds (the ends of walls seen
+        // at a grazing angle slide along them with the robot's view) would only push a team
+        // travelling beside a wall apart.
+        let lead = if live.is_empty() {
+            self.config.avoider.reaction_time
+        } else {
+            0.0
+        };
         let tracks = self
             .tracker
-            .update(now, &self.config.tracker, &mut self.scan_obstacles);
+            .update(now, &self.config.tracker, lead, &mut self.scan_obstacles);
         self.attribute(now, pose.position(), scan.angle_increment, live);
         // An attributed circle becomes its teammate's disc: where the laser saw it, at least as
         // large as its body, moving at its heartbeat's velocity.
@@ -240,7 +271,7 @@ impl<const N: usize> Controller<N> {
                 continue;
             };
             let radius = self.teammate_radius(&hb);
-            let gate = self.uncertainty_m(i) + t.association_slack_m;
+            let gate = self.association_width_m(i) + t.association_slack_m;
             let mut best: Option<(usize, f32)> = None;
             for (k, tr) in self.tracker.tracks().iter().enumerate() {
                 if tr.last_seen != now || tr.teammate.is_some_and(|other| other != id) {
@@ -290,7 +321,7 @@ impl<const N: usize> Controller<N> {
             let body_near_belief = || {
                 live.iter().any(|&(id, believed, _)| {
                     let r = self.teammate_radius_of(id);
-                    let reach = r + TEAMMATE_MASK_REACH_M + self.uncertainty_m(id.index());
+                    let reach = r + TEAMMATE_MASK_REACH_M + self.association_width_m(id.index());
                     (tr.radius - inflate - r).abs() <= tol.max(0.5 * r)
                         && (tr.position - believed).norm_squared() <= reach * reach
                 })

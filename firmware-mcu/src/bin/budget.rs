@@ -330,11 +330,16 @@ fn perception(c: &Counter, j: &mut Json) -> bool {
     let mut tracker = firmware_core::avoidance::Tracker::new();
     let track_params = firmware_core::avoidance::TrackerParams::default();
     let mut t = 0i64;
-    let _ = tracker.update(Instant::from_micros(t), &track_params, &mut out);
+    let _ = tracker.update(Instant::from_micros(t), &track_params, 0.3, &mut out);
     let track = phase("track", || {
         c.mean(8, || {
             t += 200_000;
-            black_box(tracker.update(Instant::from_micros(t), &track_params, black_box(&mut out)));
+            black_box(tracker.update(
+                Instant::from_micros(t),
+                &track_params,
+                0.3,
+                black_box(&mut out),
+            ));
         })
     });
     j.uint("perception_extract_obstacles", extract as u64)
