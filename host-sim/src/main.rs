@@ -1,7 +1,7 @@
 //! `host-sim`: the hetform firmware in a simulated world.
 
 use clap::{Parser, Subcommand};
-use host_sim::{bench, mrclam, paper, run};
+use host_sim::{bench, crowd, mrclam, paper, run};
 
 #[derive(Debug, Parser)]
 #[command(name = "host-sim", version, about = "hetform's host simulator")]
@@ -18,6 +18,8 @@ enum Command {
     Paper(paper::Args),
     /// How fast the simulator runs the firmware at scale; prints one JSON line.
     Bench(bench::Args),
+    /// The crowd benchmark: each scene run by hetform and by an ORCA peer; prints one table.
+    Crowd(crowd::Args),
     /// Replay the localization filter on the UTIAS MRCLAM dataset; prints one JSON line.
     Mrclam(mrclam::Args),
 }
@@ -28,6 +30,7 @@ fn main() -> std::process::ExitCode {
         Command::Paper(args) => paper::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Mrclam(args) => mrclam::run(&args),
+        Command::Crowd(args) => crowd::run(&args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

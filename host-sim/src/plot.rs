@@ -8,7 +8,8 @@ use plotters::prelude::*;
 use crate::sim::Simulation;
 use crate::world::geometry::Obstacle;
 
-const PALETTE: [RGBColor; 8] = [
+/// The colours of series and robots, in turn.
+pub const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -21,6 +22,47 @@ const PALETTE: [RGBColor; 8] = [
 
 fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("plot: {e}")
+}
+
+/// The chart of a map: x and y in metres.
+pub type MapChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws static obstacles: discs filled grey, walls as thick lines.
+///
+/// # Errors
+/// The drawing fails.
+pub fn draw_obstacles(chart: &mut MapChart<'_, '_>, obstacles: &[Obstacle]) -> anyhow::Result<()> {
+    for o in obstacles {
+        match *o {
+            Obstacle::Circle { centre, radius } => {
+                let ring: Vec<(f64, f64)> = (0..=48)
+                    .map(|k| {
+                        let a = k as f64 / 48.0 * std::f64::consts::TAU;
+                        (centre.x + radius * a.cos(), centre.y + radius * a.sin())
+                    })
+                    .collect();
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        ring,
+                        BLACK.mix(0.35).filled(),
+                    )))
+                    .map_err(err)?;
+            }
+            Obstacle::Wall { a, b } => {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(a.x, a.y), (b.x, b.y)],
+                        BLACK.stroke_width(3),
+                    )))
+                    .map_err(err)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Every robot's true path with its start (◇) and end (●), the obstacles, and the final
@@ -76,32 +118,7 @@ pub fn trajectories(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
         .light_line_style(WHITE.mix(0.0))
         .draw()
         .map_err(err)?;
-    for o in &sim.world.obstacles {
-        match *o {
-            Obstacle::Circle { centre, radius } => {
-                let ring: Vec<(f64, f64)> = (0..=48)
-                    .map(|k| {
-                        let a = k as f64 / 48.0 * std::f64::consts::TAU;
-                        (centre.x + radius * a.cos(), centre.y + radius * a.sin())
-                    })
-                    .collect();
-                chart
-                    .draw_series(std::iter::once(Polygon::new(
-                        ring,
-                        BLACK.mix(0.35).filled(),
-                    )))
-                    .map_err(err)?;
-            }
-            Obstacle::Wall { a, b } => {
-                chart
-                    .draw_series(std::iter::once(PathElement::new(
-                        vec![(a.x, a.y), (b.x, b.y)],
-                        BLACK.stroke_width(3),
-                    )))
-                    .map_err(err)?;
-            }
-        }
-    }
+    draw_obstacles(&mut chart, &sim.world.obstacles)?;
     for robot in &sim.robots {
         let colour = PALETTE[robot.index % PALETTE.len()];
         let path: Vec<(f64, f64)> = rows

@@ -125,7 +125,57 @@ pub fn summary_rows(sim: &Simulation) -> Vec<(String, String)> {
             },
         ),
         ("collisions".into(), m.collisions.to_string()),
+        (
+            "collisions by body pair".into(),
+            by_pair(m, |p| (p.collisions > 0).then(|| p.collisions.to_string())),
+        ),
+        (
+            "closest approach of two robots (m)".into(),
+            gap(m.min_separation_m),
+        ),
+        (
+            "closest approach by body pair (m)".into(),
+            by_pair(m, |p| Some(gap(p.min_separation_m))),
+        ),
+        ("freezes".into(), freezes(m)),
     ]
+}
+
+fn gap(g: Option<f64>) -> String {
+    g.map_or(format!("> {:.1}", crate::sim::metrics::GAP_REACH_M), |g| {
+        format!("{g:.3}")
+    })
+}
+
+/// `pair: value` for each body pair that has a value, or "none".
+fn by_pair(
+    m: &crate::sim::metrics::Metrics,
+    value: impl Fn(&crate::sim::metrics::PairFigures) -> Option<String>,
+) -> String {
+    let parts: Vec<String> = m
+        .by_pair
+        .iter()
+        .filter_map(|p| value(p).map(|v| format!("{}: {v}", p.pair)))
+        .collect();
+    if parts.is_empty() {
+        "none".into()
+    } else {
+        parts.join(", ")
+    }
+}
+
+/// How many freezes, and who was still frozen at the end.
+fn freezes(m: &crate::sim::metrics::Metrics) -> String {
+    let permanent: Vec<&str> = m.permanent_freezes().map(|f| f.name.as_str()).collect();
+    match (m.freezes.len(), permanent.is_empty()) {
+        (0, _) => "none".into(),
+        (n, true) => format!("{n}, every one moved on"),
+        (n, false) => format!(
+            "{n}, {} still frozen at the end: {}",
+            permanent.len(),
+            permanent.join(", ")
+        ),
+    }
 }
 
 /// Prints a two-column table.

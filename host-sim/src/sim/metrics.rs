@@ -1,11 +1,13 @@
 //! What a run measures: the formation error in the paper's sense and physically, the paper's
-//! performance function F, trajectories, events, collisions.
+//! performance function F, trajectories, events, collisions and the closest approach by body
+//! pair, and freezes (robots whose Controller says they make no progress).
 
 use serde::Serialize;
 
 use super::{Simulation, factor};
 use crate::scenario::Mode;
 use crate::with_runner;
+use crate::world::body::BodyKind;
 use firmware_core::geometry::Vec2;
 use protocol::Shape;
 
@@ -192,6 +194,54 @@ impl Sample {
     }
 }
 
+/// A freeze: from the step a robot's Controller first reported that it makes no progress toward
+/// its target (the avoider's stuck event) to the step it reported moving on.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Freeze {
+    /// World index.
+    pub robot: usize,
+    /// Its name.
+    pub name: String,
+    /// When the Controller first reported it, seconds.
+    pub from_s: f64,
+    /// When it stopped reporting it; `None`: frozen at the end of the run.
+    pub to_s: Option<f64>,
+    /// Where the robot believed it was, metres.
+    pub at: (f64, f64),
+}
+
+/// What a body is, for counting collisions and gaps by pair: its kind, and whether it carries a
+/// laser (a robot that can see what it hits), or a static obstacle.
+pub fn body_class(kind: BodyKind, laser: bool) -> &'static str {
+    match (kind, laser) {
+        (BodyKind::Wheeled, false) => "wheeled",
+        (BodyKind::Wheeled, true) => "wheeled+laser",
+        (BodyKind::Legged, false) => "legged",
+        (BodyKind::Legged, true) => "legged+laser",
+    }
+}
+
+/// The class of a static obstacle in [`PairFigures::pair`].
+pub const OBSTACLE_CLASS: &str = "obstacle";
+
+/// Gaps closer than this beyond contact are measured, metres; a pair never that close leaves the
+/// closest approach unknown (`None`), which is to say "more than this".
+pub const GAP_REACH_M: f64 = 1.0;
+
+/// Closest approach and collisions between bodies of two classes (see [`body_class`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairFigures {
+    /// The two classes, in order, joined by " – ".
+    pub pair: String,
+    /// The smallest gap between two such bodies' surfaces over the run, metres (negative: they
+    /// overlapped); `None` if never within [`GAP_REACH_M`].
+    pub min_separation_m: Option<f64>,
+    /// Collisions counted by the world between such bodies.
+    pub collisions: u64,
+    #[serde(skip)]
+    key: (&'static str, &'static str),
+}
+
 /// Everything measured in a run.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Metrics {
@@ -208,6 +258,15 @@ pub struct Metrics {
     pub duration_s: f64,
     /// Collisions counted by the world.
     pub collisions: u64,
+    /// The smallest gap between two robots' surfaces over the run (every control step), metres;
+    /// `None` if no two came within [`GAP_REACH_M`].
+    pub min_separation_m: Option<f64>,
+    /// The smallest gap between a robot and a static obstacle, metres, likewise.
+    pub min_obstacle_clearance_m: Option<f64>,
+    /// Closest approach and collisions by body pair.
+    pub by_pair: Vec<PairFigures>,
+    /// Every freeze, in the order they began.
+    pub freezes: Vec<Freeze>,
     last_trajectory_t: Option<f64>,
 }
 
@@ -215,6 +274,88 @@ impl Metrics {
     /// Notes an event.
     pub fn event(&mut self, t: f64, who: &str, what: &str) {
         self.events.push((t, who.to_string(), what.to_string()));
+    }
+
+    fn pair_mut(&mut self, a: &'static str, b: &'static str) -> &mut PairFigures {
+        let key = if a <= b { (a, b) } else { (b, a) };
+        let k = match self.by_pair.iter().position(|p| p.key == key) {
+            Some(k) => k,
+            None => {
+                let at = self
+                    .by_pair
+                    .iter()
+                    .position(|p| p.key > key)
+                    .unwrap_or(self.by_pair.len());
+                self.by_pair.insert(
+                    at,
+                    PairFigures {
+                        pair: format!("{} – {}", key.0, key.1),
+                        min_separation_m: None,
+                        collisions: 0,
+                        key,
+                    },
+                );
+                at
+            }
+        };
+        &mut self.by_pair[k]
+    }
+
+    /// Notes a collision between bodies of classes `a` and `b`.
+    pub fn collision(&mut self, a: &'static str, b: &'static str) {
+        self.pair_mut(a, b).collisions += 1;
+    }
+
+    /// Notes a gap between two bodies of classes `a` and `b` (b is [`OBSTACLE_CLASS`] for a
+    /// static obstacle), metres.
+    pub fn gap(&mut self, a: &'static str, b: &'static str, gap: f64) {
+        let least = |m: &mut Option<f64>| *m = Some(m.map_or(gap, |m: f64| m.min(gap)));
+        if b == OBSTACLE_CLASS {
+            least(&mut self.min_obstacle_clearance_m);
+        } else {
+            least(&mut self.min_separation_m);
+        }
+        least(&mut self.pair_mut(a, b).min_separation_m);
+    }
+
+    /// Notes whether robot `robot`'s Controller reports no progress (stuck) this step; a report
+    /// opens a [`Freeze`], its end closes it. Returns `Some(true)` when a freeze began and
+    /// `Some(false)` when one ended.
+    pub fn stuck(
+        &mut self,
+        t: f64,
+        robot: usize,
+        name: &str,
+        stuck: bool,
+        at: (f64, f64),
+    ) -> Option<bool> {
+        let open = self
+            .freezes
+            .iter_mut()
+            .rev()
+            .find(|f| f.robot == robot && f.to_s.is_none());
+        match (open, stuck) {
+            (None, true) => {
+                self.freezes.push(Freeze {
+                    robot,
+                    name: name.to_string(),
+                    from_s: t,
+                    to_s: None,
+                    at,
+                });
+                Some(true)
+            }
+            (Some(f), false) => {
+                f.to_s = Some(t);
+                Some(false)
+            }
+            _ => None,
+        }
+    }
+
+    /// The freezes still open: robots frozen when the run ended.
+    pub fn permanent_freezes(&self) -> impl Iterator<Item = &Freeze> {
+        self.freezes.iter().filter(|f| f.to_s.is_none())
     }
 
     /// Notes a formation of the sequence.

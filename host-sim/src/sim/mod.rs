@@ -380,11 +380,20 @@ impl Simulation {
 
     /// Steps until the duration is over or a stop condition holds; `progress` is told the
     /// fraction done now and then.
-    pub fn run(&mut self, mut progress: impl FnMut(f64)) {
+    pub fn run(&mut self, progress: impl FnMut(f64)) {
+        self.run_until(progress, |_| false);
+    }
+
+    /// As [`Simulation::run`], and stops as well after the first step at which `done` holds.
+    pub fn run_until(
+        &mut self,
+        mut progress: impl FnMut(f64),
+        mut done: impl FnMut(&Self) -> bool,
+    ) {
         let total = (self.scenario.duration_s / self.scenario.dt_s).round() as u64;
         let mut last_report = 0;
         while self.physics_step < total {
-            if self.step() {
+            if self.step() || done(self) {
                 break;
             }
             if self.physics_step - last_report > total / 200 {
@@ -411,6 +420,8 @@ impl Simulation {
             let t = self.time();
             self.metrics
                 .event(t, &self.robots[a].name, &format!("collision with {other}"));
+            let (ca, cb) = (self.class_of(a), self.class_of(b));
+            self.metrics.collision(ca, cb);
         }
         for (robot, inc) in self.robots.iter_mut().zip(&increments) {
             if !self.world.bodies[robot.index].alive {
@@ -483,6 +494,19 @@ impl Simulation {
             let (x, y) = (out.estimate.x, out.estimate.y);
             let (lost, found) = (e.lost && !robot.was_lost, !e.lost && robot.was_lost);
             robot.was_lost = e.lost;
+            let freeze =
+                match self
+                    .metrics
+                    .stuck(t, robot.index, &robot.name, e.stuck, (x as f64, y as f64))
+                {
+                    Some(true) => Some("frozen: the Controller reports no progress"),
+                    Some(false) => Some("moving on after a freeze"),
+                    None => None,
+                };
+            if let Some(what) = freeze {
+                self.metrics
+                    .event(t, &robot.name, &format!("{what} (at {x:.1}, {y:.1})"));
+            }
             for (happened, what) in [
                 (e.switched, "formation switch took effect"),
                 (e.passage_ahead, "saw a narrow passage ahead"),
@@ -496,8 +520,28 @@ impl Simulation {
                 }
             }
         }
+        self.observe_gaps();
         self.operate(t, now);
         self.observe(t)
+    }
+
+    /// What body `i` is (or obstacle `OBSTACLE + k`), for the metrics by body pair.
+    fn class_of(&self, i: usize) -> &'static str {
+        match (self.world.bodies.get(i), self.robots.get(i)) {
+            (Some(b), Some(r)) => metrics::body_class(b.spec.kind, r.senses.laser.is_some()),
+            _ => metrics::OBSTACLE_CLASS,
+        }
+    }
+
+    /// The gaps between bodies, and between bodies and obstacles, now.
+    fn observe_gaps(&mut self) {
+        let mut gaps = Vec::new();
+        self.world
+            .close_gaps(metrics::GAP_REACH_M, |i, j, gap| gaps.push((i, j, gap)));
+        for (i, j, gap) in gaps {
+            let (a, b) = (self.class_of(i), self.class_of(j));
+            self.metrics.gap(a, b, gap);
+        }
     }
 
     fn apply_faults(&mut self, t: f64) {

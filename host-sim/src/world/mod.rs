@@ -167,6 +167,30 @@ impl World {
         increments
     }
 
+    /// Calls `f(i, j, gap)` for every pair of bodies whose surfaces are less than `reach` apart
+    /// (i < j; dead bodies count, they are still there), and `f(i, OBSTACLE + k, gap)` for every
+    /// body within `reach` of obstacle k. A negative gap is an overlap.
+    pub fn close_gaps(&self, reach: f64, mut f: impl FnMut(usize, usize, f64)) {
+        for (i, b) in self.bodies.iter().enumerate() {
+            for (k, o) in self.obstacles.iter().enumerate() {
+                let gap = o.distance(b.position) - b.spec.radius;
+                if gap < reach {
+                    f(i, OBSTACLE + k, gap);
+                }
+            }
+            let around = b.spec.radius + self.max_body_radius + reach;
+            self.grid.near(b.position, around, |j| {
+                if j > i {
+                    let o = &self.bodies[j];
+                    let gap = b.position.dist(o.position) - b.spec.radius - o.spec.radius;
+                    if gap < reach {
+                        f(i, j, gap);
+                    }
+                }
+            });
+        }
+    }
+
     /// The smallest gap between any two live bodies, and between any body and an obstacle.
     pub fn clearances(&self) -> (f64, f64) {
         let mut robot_gap = f64::INFINITY;
