@@ -10,6 +10,9 @@ use super::SceneRun;
 use super::measure::Course;
 use crate::plot::{PALETTE, draw_obstacles};
 
+/// Each robot's path: (x, y) points.
+type Trails = Vec<Vec<(f64, f64)>>;
+
 fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("plot: {e}")
 }
@@ -43,7 +46,7 @@ fn trajectories(
     path: &Path,
     name: &str,
     course: &Course,
-    runs: &[(&str, &Vec<Vec<(f64, f64)>>)],
+    runs: &[(&str, &Trails)],
 ) -> anyhow::Result<()> {
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
