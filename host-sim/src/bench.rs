@@ -50,6 +50,8 @@ pub fn scenario(robots: usize, particles: usize, seconds: f64) -> anyhow::Result
             alpha: Range::Uniform([-0.1, 0.1]),
             fixed_q: None,
             start: None,
+            placement: None,
+            goals: None,
             region: Some(Region {
                 x: [cx - 6.0, cx + 6.0],
                 y: [cy - 6.0, cy + 6.0],

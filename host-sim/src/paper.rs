@@ -197,7 +197,23 @@ fn alpha_calibration(out: &Path, quiet: bool) -> anyhow::Result<Value> {
         s.duration_s = 3.0;
         s.formations.clear();
         s.mode = crate::scenario::Mode::Goals;
-        let (x, y) = (noise.range(2.0, 8.0), noise.range(2.0, 8.0));
+        // A position clear of the other robots' bodies (the simulator refuses overlapping starts).
+        let clear = |x: f64, y: f64| {
+            base.robots.iter().enumerate().all(|(i, r)| {
+                let reach = r.body.spec(&r.body_overrides).radius
+                    + base.robots[dependent]
+                        .body
+                        .spec(&base.robots[dependent].body_overrides)
+                        .radius;
+                i == dependent || r.start.is_none_or(|s| (s.x - x).hypot(s.y - y) >= reach)
+            })
+        };
+        let (x, y) = loop {
+            let (x, y) = (noise.range(2.0, 8.0), noise.range(2.0, 8.0));
+            if clear(x, y) {
+                break (x, y);
+            }
+        };
         for (i, r) in s.robots.iter_mut().enumerate() {
             let start = if i == dependent {
                 crate::scenario::Start {

@@ -142,24 +142,16 @@ impl Sample {
                         (s.0 + p.x, s.1 + p.y)
                     });
                     let n = live.len().max(1) as f64;
-                    ((c.0 / n - goal.x as f64).hypot(c.1 / n - goal.y as f64)) < 0.5
+                    ((c.0 / n - goal.x as f64).hypot(c.1 / n - goal.y as f64))
+                        < sim.scenario.stop.route_end_m
                 }
                 _ => false,
             },
-            Mode::Goals => sim
-                .robots
-                .iter()
-                .zip(
-                    sim.scenario
-                        .robots
-                        .iter()
-                        .flat_map(|s| std::iter::repeat_n(s, s.count)),
-                )
-                .all(|(r, spec)| {
-                    let p = sim.world.bodies[r.index].position;
-                    !sim.alive(r.index)
-                        || spec.goal.is_none_or(|g| (p.x - g.x).hypot(p.y - g.y) < 0.3)
-                }),
+            Mode::Goals => sim.robots.iter().zip(sim.goals()).all(|(r, goal)| {
+                let p = sim.world.bodies[r.index].position;
+                !sim.alive(r.index)
+                    || goal.is_none_or(|g| (p.x - g.x).hypot(p.y - g.y) < sim.scenario.stop.goal_m)
+            }),
         };
         let poses = if sim.record {
             sim.robots

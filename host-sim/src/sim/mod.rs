@@ -12,7 +12,7 @@
 pub mod metrics;
 pub mod robot;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use firmware_core::formation::{Formation, Operator};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::time::Instant;
@@ -20,7 +20,7 @@ use protocol::{Alpha, RobotId, Role, Shape, Validity};
 use rayon::prelude::*;
 
 use crate::scenario::{
-    FaultKind, LocalizationSpec, Mode, ObstacleSpec, RoleSpec, Scenario, Trigger,
+    FaultKind, LocalizationSpec, Mode, ObstacleSpec, Placer, RoleSpec, Scenario, Trigger,
 };
 use crate::with_runner;
 use crate::world::World;
@@ -71,6 +71,7 @@ pub struct Simulation {
     pub metrics: Metrics,
     faults_done: Vec<bool>,
     waypoints: Vec<Vec2>,
+    goals: Vec<Option<P2>>,
     /// Record trajectories and per-step series (off for benchmarks).
     pub record: bool,
 }
@@ -154,68 +155,28 @@ impl Simulation {
         let mut place_noise = Noise::new(seed, usize::MAX >> 8, 7);
         let mut bodies: Vec<Body> = Vec::new();
         let mut setups: Vec<RobotSetup> = Vec::new();
+        let mut goals: Vec<Option<P2>> = Vec::new();
         let mut next_id: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
-        let mut placed: std::collections::HashMap<(i64, i64), Vec<usize>> =
-            std::collections::HashMap::new();
-        for spec in &scenario.robots {
+        let largest_radius = scenario
+            .robots
+            .iter()
+            .map(|r| r.body.spec(&r.body_overrides).radius)
+            .fold(0.0, f64::max);
+        let mut placer = Placer::new(&obstacles, largest_radius, seed);
+        for (entry, spec) in scenario.robots.iter().enumerate() {
             for k in 0..spec.count {
                 let index = setups.len();
                 let body_spec = spec.body.spec(&spec.body_overrides);
-                let (position, theta) = match (spec.start, spec.region) {
-                    (Some(s), _) => (P2::new(s.x, s.y), s.theta_deg.to_radians()),
-                    (None, Some(region)) => {
-                        let mut found = None;
-                        for _ in 0..10_000 {
-                            let p = P2::new(
-                                place_noise.range(region.x[0], region.x[1]),
-                                place_noise.range(region.y[0], region.y[1]),
-                            );
-                            // Bodies are at most 5 m across: only the placed ones in nearby cells matter.
-                            let (cx, cy) = ((p.x / 2.0).floor() as i64, (p.y / 2.0).floor() as i64);
-                            let clear_of_bodies = (-3..=3).all(|dx| {
-                                (-3..=3).all(|dy| {
-                                    placed.get(&(cx + dx, cy + dy)).is_none_or(
-                                        |near: &Vec<usize>| {
-                                            near.iter().all(|&j| {
-                                                let b: &Body = &bodies[j];
-                                                b.position.dist(p)
-                                                    > b.spec.radius + body_spec.radius + 0.1
-                                            })
-                                        },
-                                    )
-                                })
-                            });
-                            let clear_of_obstacles = obstacles
-                                .iter()
-                                .all(|o| o.distance(p) > body_spec.radius + 0.1);
-                            if clear_of_bodies && clear_of_obstacles {
-                                found = Some(p);
-                                break;
-                            }
-                        }
-                        let p = found.with_context(|| {
-                            format!("robot {} does not fit in its region", spec.name)
-                        })?;
-                        (
-                            p,
-                            place_noise.range(-std::f64::consts::PI, std::f64::consts::PI),
-                        )
-                    }
-                    (None, None) => bail!("robot {} has no start", spec.name),
-                };
-                placed
-                    .entry((
-                        (position.x / 2.0).floor() as i64,
-                        (position.y / 2.0).floor() as i64,
-                    ))
-                    .or_default()
-                    .push(bodies.len());
-                bodies.push(Body::new(body_spec, position, theta));
                 let name = if spec.count > 1 {
                     format!("{}{}", spec.name, k + 1)
                 } else {
                     spec.name.clone()
                 };
+                let placed =
+                    placer.place(entry, spec, k, &name, body_spec.radius, &mut place_noise)?;
+                let (position, theta) = (placed.position, placed.theta);
+                goals.push(placed.goal);
+                bodies.push(Body::new(body_spec, position, theta));
                 let team = spec.team;
                 let id_in_team = *next_id.entry(team).and_modify(|n| *n += 1).or_insert(0);
                 setups.push(RobotSetup {
@@ -365,6 +326,7 @@ impl Simulation {
             metrics: Metrics::default(),
             faults_done,
             waypoints,
+            goals,
             record: true,
         })
     }
@@ -584,13 +546,8 @@ impl Simulation {
         }
         if self.scenario.mode == Mode::Goals {
             if self.physics_step == self.control_every {
-                for (robot, spec) in self.robots.iter_mut().zip(
-                    self.scenario
-                        .robots
-                        .iter()
-                        .flat_map(|s| std::iter::repeat_n(s, s.count)),
-                ) {
-                    if let Some(g) = spec.goal {
+                for (robot, goal) in self.robots.iter_mut().zip(&self.goals) {
+                    if let Some(g) = *goal {
                         with_runner!(&mut robot.runner, r => r.controller.set_goal(Vec2::new(g.x as f32, g.y as f32)));
                     }
                 }
@@ -721,5 +678,10 @@ impl Simulation {
     /// The formation's waypoints.
     pub fn waypoints(&self) -> &[Vec2] {
         &self.waypoints
+    }
+
+    /// Each robot's goal in `mode = "goals"`, by world index.
+    pub fn goals(&self) -> &[Option<P2>] {
+        &self.goals
     }
 }

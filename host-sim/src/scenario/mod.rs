@@ -5,9 +5,12 @@
 //! Unknown keys are errors, and every error names the file, line and field: a scenario that
 //! says something the simulator does not understand must not run silently without it.
 
+mod placement;
+
 use std::path::Path;
 
 use anyhow::{Context, bail};
+pub use placement::{Goals, Placed, Placement, Placer, RandomArea};
 pub use protocol::Shape;
 use serde::{Deserialize, Serialize};
 
@@ -204,8 +207,12 @@ pub struct RobotSpec {
     pub start: Option<Start>,
     /// A random start in this region.
     pub region: Option<Region>,
-    /// Goal, for `mode = "goals"`.
+    /// The starts of the entry's robots: circle, grid, line, or random with a spacing.
+    pub placement: Option<Placement>,
+    /// Goal, for `mode = "goals"` (only with count = 1).
     pub goal: Option<Point>,
+    /// The goals of the entry's robots, for `mode = "goals"`: antipodal, offset, random.
+    pub goals: Option<Goals>,
     /// Odometry errors.
     #[serde(default)]
     pub odometry: OdometrySpec,
@@ -418,6 +425,12 @@ pub struct StopSpec {
     pub on_converged: bool,
     /// Stop once the team has reached the last waypoint (or every robot its goal).
     pub on_goal: bool,
+    /// In `mode = "goals"`, a robot has reached its goal when its centre is within this of
+    /// it, metres.
+    pub goal_m: f64,
+    /// The team has reached its route's last waypoint when the centroid of its live robots is
+    /// within this of it, metres.
+    pub route_end_m: f64,
     /// The formation counts as converged when every pair of robots agrees on the formation's
     /// centre (x̄_i - f_i, the paper's Definition 3) to within this, metres.
     pub converged_m: f64,
@@ -428,10 +441,39 @@ impl Default for StopSpec {
         Self {
             on_converged: false,
             on_goal: false,
+            goal_m: 0.3,
+            route_end_m: 0.5,
             converged_m: 0.1,
         }
     }
 }
+
+/// A scenario value that is wrong, by its path in the file (`robots[2].placement`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldError {
+    /// Where: the field's path, as in the file.
+    pub path: String,
+    /// What is wrong with it.
+    pub message: String,
+}
+
+impl FieldError {
+    /// The error `message` about the field at `path`.
+    pub fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+}
+
+impl std::fmt::Display for FieldError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path, self.message)
+    }
+}
+
+impl std::error::Error for FieldError {}
 
 fn default_scale_check(s: &Scenario) -> anyhow::Result<()> {
     for (i, f) in s.formations.iter().enumerate() {
@@ -510,14 +552,35 @@ impl Scenario {
             if r.count == 0 {
                 bail!("{at}.count must be at least 1");
             }
-            match (r.start, r.region) {
-                (None, None) => bail!("{at}: give a `start` or a `region`"),
-                (Some(_), Some(_)) => bail!("{at}: give a `start` or a `region`, not both"),
-                (Some(_), None) if r.count > 1 => bail!(
-                    "{at}: {} robots cannot share one `start`; give a `region`",
+            let given = [r.start.is_some(), r.region.is_some(), r.placement.is_some()];
+            match given.iter().filter(|&&g| g).count() {
+                0 => bail!("{at}: give a `start`, a `region` or a `placement`"),
+                1 => {}
+                _ => bail!("{at}: give one of `start`, `region` and `placement`, not several"),
+            }
+            if r.start.is_some() && r.count > 1 {
+                bail!(
+                    "{at}: {} robots cannot share one `start`; give a `region` or a `placement`",
+                    r.count
+                );
+            }
+            if let Some(p) = &r.placement {
+                placement::check(p, r.count).map_err(|e| anyhow::anyhow!("{at}.placement{e}"))?;
+            }
+            match (r.goal.is_some(), &r.goals) {
+                (true, Some(_)) => bail!("{at}: give a `goal` or `goals`, not both"),
+                (true, None) if r.count > 1 => bail!(
+                    "{at}: {} robots cannot share one `goal`; give `goals`",
                     r.count
                 ),
+                (false, Some(g)) => {
+                    placement::check_goals(g, r.placement.is_some(), r.count)
+                        .map_err(|e| anyhow::anyhow!("{at}.goals{e}"))?;
+                }
                 _ => {}
+            }
+            if self.mode == Mode::Formation && (r.goal.is_some() || r.goals.is_some()) {
+                bail!("{at}: `goal` and `goals` are for mode = \"goals\"; this scenario forms");
             }
             let (lo, hi) = r.alpha.bounds();
             if !(lo > -1.0 && hi < 1.0 && lo <= hi) {
@@ -535,8 +598,8 @@ impl Scenario {
                     r.particles
                 );
             }
-            if self.mode == Mode::Goals && r.goal.is_none() {
-                bail!("{at}: mode = \"goals\" needs a `goal` for every robot");
+            if self.mode == Mode::Goals && r.goal.is_none() && r.goals.is_none() {
+                bail!("{at}: mode = \"goals\" needs a `goal` or `goals` for every robot");
             }
         }
         if self.mode == Mode::Formation && self.formations.is_empty() {
