@@ -131,31 +131,15 @@ pub fn scene_files(paths: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
     Ok(files)
 }
 
-/// Each robot's goal, by world index (the scenario's entries expanded as the simulator does).
-fn goals(scenario: &Scenario) -> anyhow::Result<Vec<P2>> {
-    scenario
-        .robots
-        .iter()
-        .flat_map(|s| std::iter::repeat_n(s, s.count))
-        .map(|s| {
-            s.goal
-                .map(|g| P2::new(g.x, g.y))
-                .with_context(|| format!("robot {} has no goal", s.name))
-        })
-        .collect()
-}
-
 /// The course of a set-up simulation: what the peer runs on.
 fn course_of(sim: &Simulation) -> anyhow::Result<Course> {
     let bodies = &sim.world.bodies;
-    let goal = goals(&sim.scenario)?;
-    if goal.len() != bodies.len() {
-        bail!(
-            "{} robots but {} goals: the scene's robots and goals disagree",
-            bodies.len(),
-            goal.len()
-        );
-    }
+    let goal = sim
+        .goals()
+        .iter()
+        .zip(&sim.robots)
+        .map(|(g, r)| g.with_context(|| format!("robot {} has no goal", r.name)))
+        .collect::<anyhow::Result<Vec<P2>>>()?;
     Ok(Course {
         start: bodies.iter().map(|b| b.position).collect(),
         goal,
