@@ -115,9 +115,9 @@ all arrived: when every robot is so at once (the run stops then); path ratio: di
 travelled over the straight line, robots that arrived; min separation: smallest gap between two \
 robots' surfaces at any control step (negative: overlap); collisions: contacts the simulated \
 world stopped (hetform), overlaps: pairs that interpenetrated (ORCA, which has no physics), each \
-counted once as it began; freezes: hetform's Controller's own reports, ORCA's by the avoider's \
-progress rule applied from outside (no 0.1 m gain within 30 s); at the end: still frozen when the \
-run ended";
+counted once as it began; freezes: hetform's Controller's own reports (stalls it escapes, and \
+giving up on a target), ORCA's by the avoider's progress rule applied from outside (no 0.1 m gain \
+within 30 s); at the end: still frozen when the run ended";
 
 impl Suite {
     /// The figures of these scenes.

@@ -186,8 +186,10 @@ impl Sample {
     }
 }
 
-/// A freeze: from the step a robot's Controller first reported that it makes no progress toward
-/// its target (the avoider's stuck event) to the step it reported moving on.
+/// A freeze: a robot's Controller reported that it makes no progress toward its target. Either
+/// a stall, which the avoider escapes at once (a new sense, backing off, yielding: `to_s` is
+/// `from_s`), or being stuck, which the robot holds still in until its target moves (from the
+/// step it first reported it to the step it stopped).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Freeze {
     /// World index.
@@ -310,17 +312,28 @@ impl Metrics {
         least(&mut self.pair_mut(a, b).min_separation_m);
     }
 
-    /// Notes whether robot `robot`'s Controller reports no progress (stuck) this step; a report
-    /// opens a [`Freeze`], its end closes it. Returns `Some(true)` when a freeze began and
-    /// `Some(false)` when one ended.
+    /// Notes what robot `robot`'s Controller reports this step: whether it is stuck (holding
+    /// still, a level) and whether it stalled (an escape begins, a pulse). Being stuck opens a
+    /// [`Freeze`] and its end closes it; a stall is a freeze closed at once. Returns `Some(true)`
+    /// when a stuck freeze began and `Some(false)` when one ended.
     pub fn stuck(
         &mut self,
         t: f64,
         robot: usize,
         name: &str,
-        stuck: bool,
+        (stuck, stalled): (bool, bool),
         at: (f64, f64),
     ) -> Option<bool> {
+        let freeze = |to_s| Freeze {
+            robot,
+            name: name.to_string(),
+            from_s: t,
+            to_s,
+            at,
+        };
+        if stalled && !stuck {
+            self.freezes.push(freeze(Some(t)));
+        }
         let open = self
             .freezes
             .iter_mut()
@@ -328,13 +341,7 @@ impl Metrics {
             .find(|f| f.robot == robot && f.to_s.is_none());
         match (open, stuck) {
             (None, true) => {
-                self.freezes.push(Freeze {
-                    robot,
-                    name: name.to_string(),
-                    from_s: t,
-                    to_s: None,
-                    at,
-                });
+                self.freezes.push(freeze(None));
                 Some(true)
             }
             (Some(f), false) => {

@@ -482,15 +482,17 @@ impl Simulation {
             let (x, y) = (out.estimate.x, out.estimate.y);
             let (lost, found) = (e.lost && !robot.was_lost, !e.lost && robot.was_lost);
             robot.was_lost = e.lost;
-            let freeze =
-                match self
-                    .metrics
-                    .stuck(t, robot.index, &robot.name, e.stuck, (x as f64, y as f64))
-                {
-                    Some(true) => Some("frozen: the Controller reports no progress"),
-                    Some(false) => Some("moving on after a freeze"),
-                    None => None,
-                };
+            let freeze = match self.metrics.stuck(
+                t,
+                robot.index,
+                &robot.name,
+                (e.stuck, e.stalled),
+                (x as f64, y as f64),
+            ) {
+                Some(true) => Some("frozen: the Controller gives up on its target"),
+                Some(false) => Some("moving on after a freeze"),
+                None => None,
+            };
             if let Some(what) = freeze {
                 self.metrics
                     .event(t, &robot.name, &format!("{what} (at {x:.1}, {y:.1})"));
