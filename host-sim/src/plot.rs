@@ -24,6 +24,17 @@ fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("plot: {e}")
 }
 
+/// The smallest box holding `points`: (x min, x max, y min, y max); `None` for no points.
+pub fn extent(points: impl IntoIterator<Item = (f64, f64)>) -> Option<(f64, f64, f64, f64)> {
+    points.into_iter().fold(None, |b, (x, y)| {
+        Some(
+            b.map_or((x, x, y, y), |(x0, x1, y0, y1): (f64, f64, f64, f64)| {
+                (x0.min(x), x1.max(x), y0.min(y), y1.max(y))
+            }),
+        )
+    })
+}
+
 /// The chart of a map: x and y in metres.
 pub type MapChart<'a, 'b> = ChartContext<
     'a,
@@ -75,26 +86,14 @@ pub fn trajectories(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
     if rows.is_empty() {
         return Ok(());
     }
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    let mut grow = |x: f64, y: f64| {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    };
-    for r in rows {
-        grow(r.truth.0, r.truth.1);
-    }
-    for o in &sim.world.obstacles {
+    let corners = sim.world.obstacles.iter().flat_map(|o| {
         let (a, b) = o.bounds();
-        grow(a.x, a.y);
-        grow(b.x, b.y);
-    }
+        [(a.x, a.y), (b.x, b.y)]
+    });
+    let Some((x0, x1, y0, y1)) = extent(rows.iter().map(|r| (r.truth.0, r.truth.1)).chain(corners))
+    else {
+        return Ok(());
+    };
     let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1.0);
     let (w, h) = ((x1 - x0) + 2.0 * pad, (y1 - y0) + 2.0 * pad);
     let px = 900u32;
@@ -274,21 +273,9 @@ pub fn lines(
     series: &[(&str, Vec<(f64, f64)>)],
 ) -> anyhow::Result<()> {
     let pts = series.iter().flat_map(|s| s.1.iter());
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for &(x, y) in pts {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    if !x0.is_finite() {
+    let Some((x0, x1, y0, y1)) = extent(pts.copied()) else {
         return Ok(());
-    }
+    };
     let pad = 0.05 * (y1 - y0).max(1e-3);
     let root = SVGBackend::new(path, (900, 450)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;

@@ -8,7 +8,7 @@ use plotters::prelude::*;
 
 use super::SceneRun;
 use super::measure::Course;
-use crate::plot::{PALETTE, draw_obstacles};
+use crate::plot::{PALETTE, draw_obstacles, extent};
 
 /// Each robot's path: (x, y) points.
 type Trails = Vec<Vec<(f64, f64)>>;
@@ -48,34 +48,23 @@ fn trajectories(
     course: &Course,
     runs: &[(&str, &Trails)],
 ) -> anyhow::Result<()> {
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    let mut grow = |x: f64, y: f64| {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    };
-    for p in course.start.iter().chain(&course.goal) {
-        grow(p.x, p.y);
-    }
-    for o in &course.obstacles {
+    let corners = course.obstacles.iter().flat_map(|o| {
         let (a, b) = o.bounds();
-        grow(a.x, a.y);
-        grow(b.x, b.y);
-    }
-    for (_, trails) in runs {
-        for &(x, y) in trails.iter().flatten() {
-            grow(x, y);
-        }
-    }
-    if !x0.is_finite() {
+        [(a.x, a.y), (b.x, b.y)]
+    });
+    let points = course
+        .start
+        .iter()
+        .chain(&course.goal)
+        .map(|p| (p.x, p.y))
+        .chain(corners)
+        .chain(
+            runs.iter()
+                .flat_map(|(_, trails)| trails.iter().flatten().copied()),
+        );
+    let Some((x0, x1, y0, y1)) = extent(points) else {
         return Ok(());
-    }
+    };
     let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1.0);
     let (w, h) = ((x1 - x0) + 2.0 * pad, (y1 - y0) + 2.0 * pad);
     let panel = 600u32;
