@@ -9,9 +9,11 @@
 //!    index), else the place itself;
 //! 2. backs away along the normal ([`crate::motion::Demand::Retreat`]: a wheeled body reverses,
 //!    it does not turn round first) for `backoff_m`, then goes on toward its target;
-//! 3. places a touched teammate where the touch says it is (beside this robot, both bodies'
-//!    radii away), and a touched place as a small obstacle, for `memory`: the avoider then steers
-//!    round where the body really is, whatever the beliefs say;
+//! 3. corrects a touched teammate's heartbeat by where the touch says it is (beside this robot,
+//!    both bodies' radii away: the difference is the error of the two beliefs), and keeps a
+//!    touched place as a small obstacle, for `memory` (times the contacts with it in the repeat
+//!    window): the avoider then steers round where the
+//!    body really is, whatever the beliefs say;
 //! 4. reports: every new contact, a second contact with the same body within `repeat_window`,
 //!    and a *pinned* robot (`pinned_after` contacts with one body within the window, or a contact
 //!    that backing off does not clear). A pinned robot stops pushing: it holds still until the
@@ -29,11 +31,15 @@ use crate::fastmath;
 use crate::geometry::{Pose, Vec2};
 use crate::motion::Demand;
 use crate::sensors::Contact;
-use crate::time::Instant;
+use crate::time::{Duration, Instant};
 use protocol::RobotId;
 
 /// Touches remembered at once.
-const TOUCHES: usize = 4;
+const TOUCHES: usize = 2;
+
+/// The radius of the disc a touched place is remembered as, metres: its surface is the touch
+/// point.
+const TOUCH_DISC_M: f32 = 0.05;
 
 /// Two touches of "a place" closer than this are the same place, metres.
 const SAME_PLACE_M: f32 = 0.3;
@@ -50,13 +56,14 @@ enum Touched {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Touch {
     what: Touched,
-    /// The touch point, world frame (of this robot's estimate).
-    point: Vec2,
-    /// The outward normal at it.
-    normal: Vec2,
+    /// The centre of the disc the touched place is remembered as (its surface is the touch
+    /// point), world frame of this robot's estimate.
+    disc: Vec2,
     at: Instant,
     /// Contacts with this body within the repeat window.
     count: u8,
+    /// For a teammate: where the touch puts it less where its heartbeat did, at the touch.
+    offset: Vec2,
 }
 
 /// A back-off in progress.
@@ -97,9 +104,10 @@ impl<const N: usize> Controller<N> {
     ) -> Option<Demand> {
         let policy = self.config.contact;
         let me = estimate.position();
-        self.contact
-            .touches
-            .retain(|t| now - t.at <= policy.repeat_window.max(policy.memory));
+        self.contact.touches.retain(|t| {
+            let kept = policy.memory.micros().saturating_mul(i64::from(t.count));
+            now - t.at <= policy.repeat_window.max(Duration::from_micros(kept))
+        });
         let felt = contact.filter(Contact::is_valid);
         if let Some(c) = felt {
             let (s, co) = crate::avoidance::sin_cos(estimate.theta + c.bearing_rad);
@@ -107,6 +115,18 @@ impl<const N: usize> Controller<N> {
             let point = me + toward * self.config.radius_m;
             let normal = -toward;
             let what = self.touched(point);
+            // A touched teammate is beside this robot, both radii away: how far its heartbeat
+            // is from there is the error of the two beliefs, which the avoider corrects for
+            // `memory` (see `build_obstacles`).
+            let offset = match what {
+                Touched::Teammate(id) => {
+                    let r = self.teammate_radius_of(id);
+                    let centre = me + toward * (self.config.radius_m + r);
+                    self.believed_teammate(now, id)
+                        .map_or(Vec2::zeros(), |believed| centre - believed)
+                }
+                _ => Vec2::zeros(),
+            };
             let new = self.contact.backing.is_none() && !self.contact.pinned;
             if new {
                 events.contact = true;
@@ -126,18 +146,18 @@ impl<const N: usize> Controller<N> {
                         } else {
                             t.count = 1;
                         }
-                        t.point = point;
-                        t.normal = normal;
+                        t.disc = point - normal * TOUCH_DISC_M;
                         t.at = now;
+                        t.offset = offset;
                         t.count
                     }
                     None => {
                         let touch = Touch {
                             what,
-                            point,
-                            normal,
+                            disc: point - normal * TOUCH_DISC_M,
                             at: now,
                             count: 1,
+                            offset,
                         };
                         if self.contact.touches.push(touch).is_err()
                             && let Some(oldest) =
@@ -164,12 +184,6 @@ impl<const N: usize> Controller<N> {
                 if (now - b.since).secs_f32() > 2.0 * needed + 1.0 {
                     self.pin(events);
                 }
-            }
-            if let Touched::Teammate(id) = what {
-                // The touch places the teammate: beside this robot, both radii away.
-                let r = self.teammate_radius_of(id);
-                let centre = me + toward * (self.config.radius_m + r);
-                self.tracker.observe_identified(now, id, centre, r);
             }
         }
         if self.contact.pinned {
@@ -222,28 +236,38 @@ impl<const N: usize> Controller<N> {
         best.map_or(Touched::Place, |(_, w)| w)
     }
 
-    /// The obstacles the remembered touches of places add: a small disc just beyond each touch
-    /// point, for `memory` after the touch.
-    pub(super) fn touch_obstacles(&self, now: Instant) -> impl Iterator<Item = Obstacle> + '_ {
+    /// The correction a recent touch of teammate `id` gives its heartbeat's position, if any.
+    pub(super) fn touch_offset(&self, now: Instant, id: RobotId) -> Option<Vec2> {
         let memory = self.config.contact.memory;
         self.contact
             .touches
             .iter()
-            .filter(move |t| {
-                matches!(t.what, Touched::Place | Touched::Map(_)) && now - t.at <= memory
-            })
-            .filter_map(|t| {
-                // A disc of 5 cm whose surface is the touch point.
-                let r = 0.05;
-                Obstacle::circle(ObstacleSource::Scan, t.point - t.normal * r, r).ok()
-            })
+            .find(|t| t.what == Touched::Teammate(id) && now - t.at <= memory)
+            .map(|t| t.offset)
+    }
+
+    /// Adds the obstacles the remembered touches of places make: a small disc just beyond each
+    /// touch point, for `memory` (times the contacts with it) after the touch.
+    pub(super) fn push_touch_obstacles(&mut self, now: Instant, me: Vec2) {
+        let memory = self.config.contact.memory;
+        for t in self.contact.touches.iter() {
+            // Each repeat makes the place remembered longer: a robot drawn back to the same
+            // body (its belief is off, its target lies there) keeps off it for longer.
+            let kept = Duration::from_micros(memory.micros().saturating_mul(i64::from(t.count)));
+            if !matches!(t.what, Touched::Place | Touched::Map(_)) || now - t.at > kept {
+                continue;
+            }
+            if let Ok(o) = Obstacle::circle(ObstacleSource::Scan, t.disc, TOUCH_DISC_M) {
+                let _ = self.obstacles.push_nearest(o, me);
+            }
+        }
     }
 }
 
 fn same_body(t: &Touch, what: Touched, point: Vec2) -> bool {
     match (t.what, what) {
         (Touched::Place, Touched::Place) => {
-            let d = point - t.point;
+            let d = point - t.disc;
             fastmath::sqrt(d.x * d.x + d.y * d.y) < SAME_PLACE_M
         }
         (a, b) => a == b,

@@ -16,16 +16,18 @@
 //!    heartbeat: both are avoided.
 //! 2. **a camera sighting of its marker** (range and bearing): where it is relative to this
 //!    robot, whatever either belief says.
-//! 3. **a touch** (see the `contact` module): beside this robot, both radii away.
-//! 4. **its heartbeat**, moved on by its velocity for its age, grown by how far it could have
+//! 3. **its heartbeat**, moved on by its velocity for its age, grown by how far it could have
 //!    strayed since (an overdue heartbeat says less), and by k·√(σ_me² + σ_them²) (at most the
-//!    inflation cap): the gap two beliefs give is wrong by about that much.
+//!    inflation cap): the gap two beliefs give is wrong by about that much. After a touch (see
+//!    the `contact` module) the heartbeat is corrected instead by the error the touch measured
+//!    (where the touch put the teammate less where its heartbeat did), for the contact memory.
 //!
-//! Each of 1-3 places the teammate for `seen_memory` after it was last sensed. Nothing is taken
+//! Each of 1-2 places the teammate for `seen_memory` after it was last sensed. Nothing is taken
 //! out of the obstacles for being a teammate: an attributed cluster becomes the teammate's disc.
 //! The beam mask, which only the narrow-passage detector reads (a teammate must not narrow a
-//! passage), covers attributed clusters only, and never a return closer than the robot's stopping
-//! distance plus its safety margin.
+//! passage), covers attributed clusters and clusters of a teammate's size near its believed
+//! position, and never a return closer than the robot's stopping distance plus its safety
+//! margin.
 //!
 //! # Robots of other teams
 //! They cannot be heard (a team's frames are authenticated with its key), so they are avoided as
@@ -46,35 +48,44 @@ use protocol::{Heartbeat, RobotId};
 /// How far beyond its safety circle a formation target is kept from a static obstacle, metres.
 const STATIC_COMFORT_M: f32 = 0.2;
 
+/// How far beyond its body a teammate's believed position may be from its cluster for the
+/// passage detector's mask, metres: a heartbeat is a fraction of a second old.
+const TEAMMATE_MASK_REACH_M: f32 = 0.3;
+
 /// How fast a teammate may stray from its last heartbeat's velocity, m/s, and how much its disc
 /// may grow from that, metres (see `build_obstacles`).
 const TEAMMATE_STRAY_M_S: f32 = 0.2;
 const TEAMMATE_STRAY_MAX_M: f32 = 0.3;
 
 impl<const N: usize> Controller<N> {
-    /// A teammate's body radius, from its heartbeat: the one place that reads it (the body
-    /// class's radius today; the heartbeat's own `radius` with frame v2).
+    /// A teammate's body radius, from its heartbeat (frame v2 carries it, rounded up): the one
+    /// place that reads it.
     pub(super) fn teammate_radius(&self, hb: &Heartbeat) -> f32 {
-        self.config
-            .teammate_radius_m
-            .get(hb.body as usize)
-            .copied()
-            .unwrap_or(self.config.radius_m)
+        hb.radius.m()
     }
 
-    /// A teammate's body radius by id: from its heartbeat if one was heard, else the larger
-    /// body's.
+    /// A teammate's body radius by id: from its heartbeat if one was heard, else the largest
+    /// heard from any teammate (or this robot's own, if none was).
     pub(super) fn teammate_radius_of(&self, id: RobotId) -> f32 {
         match self.teammates.get(id.index()).and_then(|t| t.heartbeat) {
             Some((hb, _)) => self.teammate_radius(&hb),
-            None => self.config.teammate_radius_m[0].max(self.config.teammate_radius_m[1]),
+            None => self
+                .teammates
+                .iter()
+                .filter_map(|t| t.heartbeat.map(|(hb, _)| self.teammate_radius(&hb)))
+                .fold(self.config.radius_m, f32::max),
         }
     }
 
-    /// A teammate's position σ, metres: the worst axis of the covariance it last broadcast;
-    /// `None` when it has not said.
+    /// A teammate's position σ, metres: the worst-axis σ of its latest heartbeat, else of the
+    /// covariance it last broadcast with its pose; `None` when it has said it does not know, or
+    /// nothing.
     fn teammate_sigma(&self, i: usize) -> Option<f32> {
-        let belief = self.teammates.get(i)?.belief?;
+        let mate = self.teammates.get(i)?;
+        if let Some((hb, _)) = mate.heartbeat {
+            return (hb.sigma != protocol::Sigma::UNKNOWN).then(|| hb.sigma.m());
+        }
+        let belief = mate.belief?;
         Some(fastmath::sqrt(belief.covariance.max_eigenvalue().max(0.0)))
     }
 
@@ -95,14 +106,30 @@ impl<const N: usize> Controller<N> {
         t.association_slack_m + t.inflation_cap_m
     }
 
+    /// Where teammate `id`'s latest live heartbeat puts it now (moved on by its velocity).
+    pub(super) fn believed_teammate(&self, now: Instant, id: RobotId) -> Option<Vec2> {
+        let (hb, at) = self.teammates.get(id.index())?.heartbeat?;
+        let age = now - at;
+        if age > self.config.heartbeat_max_age {
+            return None;
+        }
+        let v = Vec2::new(hb.vx.m_s(), hb.vy.m_s());
+        Some(Vec2::new(hb.x.m(), hb.y.m()) + v * age.secs_f32().clamp(0.0, 1.0))
+    }
+
     /// A target inside an obstacle's safety circle cannot be reached: the limit cycle would carry
     /// the robot round a teammate without end, ever farther from the formation, and a static
     /// obstacle would stop it for good. Before a formation has converged, or where it passes
     /// obstacles, targets do fall there; so the target is moved to the nearest point outside the
     /// safety circle (two passes, for targets between two obstacles): the robot goes as close as
     /// it can, and position feedback (eq. 10 from its current estimate) takes it from there.
-    pub(super) fn make_way(&self, me: Vec2, target: Pose) -> Pose {
+    ///
+    /// Also returns whether the target lay inside a static obstacle's safety circle (a map
+    /// obstacle or a wall, not a teammate nor a scan circle that may be a body at rest): a target
+    /// that cannot be reached as given, which the Controller reports.
+    pub(super) fn make_way(&self, me: Vec2, target: Pose) -> (Pose, bool) {
         let mut goal = target.position();
+        let mut blocked = false;
         for _ in 0..2 {
             for o in self.obstacles.as_slice() {
                 let core = o.core_point(goal);
@@ -113,10 +140,14 @@ impl<const N: usize> Controller<N> {
                     ObstacleSource::Teammate(_) => 0.0,
                     _ => STATIC_COMFORT_M,
                 };
-                let safety =
-                    o.size() + self.config.radius_m + self.config.avoider.safety_margin + comfort;
+                let contact_free =
+                    o.size() + self.config.radius_m + self.config.avoider.safety_margin;
+                let safety = contact_free + comfort;
                 let away = goal - core;
                 let d = away.norm();
+                if d < contact_free && matches!(o.source(), ObstacleSource::Map(_)) {
+                    blocked = true;
+                }
                 if d < safety {
                     let dir = if d > 1e-3 {
                         away / d
@@ -127,7 +158,7 @@ impl<const N: usize> Controller<N> {
                 }
             }
         }
-        Pose::new(goal.x, goal.y, target.theta)
+        (Pose::new(goal.x, goal.y, target.theta), blocked)
     }
 
     /// A new scan: its obstacles (every return covered), tracked for their velocities, its
@@ -149,22 +180,40 @@ impl<const N: usize> Controller<N> {
             &self.config.extract,
             &mut self.scan_obstacles,
         );
-        let tracks = self.tracker.update(now, &mut self.scan_obstacles);
+        let tracks = self
+            .tracker
+            .update(now, &self.config.tracker, &mut self.scan_obstacles);
         self.attribute(now, pose.position(), scan.angle_increment, live);
-        // An attributed circle becomes its teammate's disc (in `build_obstacles`).
-        let tracker = &self.tracker;
-        let attributed = |k: Option<u8>| {
-            k.and_then(|k| tracker.tracks().get(k as usize))
+        // An attributed circle becomes its teammate's disc: where the laser saw it, at least as
+        // large as its body, moving at its heartbeat's velocity.
+        for (i, k) in tracks.iter().enumerate() {
+            let Some(id) = k
+                .and_then(|k| self.tracker.tracks().get(k as usize))
                 .filter(|t| t.last_seen == now)
                 .and_then(|t| t.teammate)
-        };
-        let mut i = 0;
-        self.scan_obstacles.retain(|_| {
-            let keep = attributed(tracks.get(i).copied().flatten()).is_none();
-            i += 1;
-            keep
-        });
-        self.mask_attributed(now, scan, pose);
+            else {
+                continue;
+            };
+            let Some(&o) = self.scan_obstacles.as_slice().get(i) else {
+                continue;
+            };
+            let (velocity, body) = match self.teammates.get(id.index()).and_then(|t| t.heartbeat) {
+                Some((hb, _)) => (
+                    Vec2::new(hb.vx.m_s(), hb.vy.m_s()),
+                    self.teammate_radius(&hb),
+                ),
+                None => (o.velocity(), o.size()),
+            };
+            let centre = o.core_point(pose.position());
+            if let Ok(mate) =
+                Obstacle::circle(ObstacleSource::Teammate(id), centre, o.size().max(body))
+                    .and_then(|m| m.with_velocity(velocity))
+                && let Some(slot) = self.scan_obstacles.as_mut_slice().get_mut(i)
+            {
+                *slot = mate;
+            }
+        }
+        self.mask_teammates(now, scan, pose, live);
     }
 
     /// Association (see the module documentation): for each live teammate, the best-fitting
@@ -197,8 +246,8 @@ impl<const N: usize> Controller<N> {
                 if tr.last_seen != now || tr.teammate.is_some_and(|other| other != id) {
                     continue;
                 }
-                let d = (tr.measured - believed).norm();
-                let range = (tr.measured - me).norm();
+                let d = (tr.position - believed).norm();
+                let range = (tr.position - me).norm();
                 let size_tol = t.size_tolerance_m.max(2.0 * range * angle_increment);
                 let size_ok = (tr.radius - inflate - radius).abs() <= size_tol;
                 if d <= gate && size_ok && best.is_none_or(|(_, b)| d < b) {
@@ -212,19 +261,42 @@ impl<const N: usize> Controller<N> {
         }
     }
 
-    /// The beams of this scan's attributed clusters, for the passage detector; never a return
-    /// within the stopping distance plus the safety margin.
-    fn mask_attributed(&mut self, now: Instant, scan: &RangeScan, pose: Pose) {
+    /// The beam mask for the passage detector (a teammate must not narrow a passage): the
+    /// returns of this scan's attributed clusters, and of clusters of a teammate's size within
+    /// the geometric reach of its believed position (its radius + 0.3 m + the uncertainty
+    /// term): the passage detector is no safety filter, and a teammate whose belief is off by
+    /// more than the association gate must not read as a wall across the way either. Never a
+    /// return within the stopping distance plus the safety margin; and the avoider gets every
+    /// return whatever is masked here.
+    fn mask_teammates(
+        &mut self,
+        now: Instant,
+        scan: &RangeScan,
+        pose: Pose,
+        live: &[mission::LiveTeammate],
+    ) {
         let speed = self.velocity.norm();
         let near = self.config.radius_m
             + self.config.avoider.safety_margin
             + speed * speed / (2.0 * self.config.avoider.arrive_decel);
         let tol = self.config.teammate_avoidance.size_tolerance_m;
+        let inflate = self.config.extract.inflate;
         let mut discs: heapless::Vec<(Vec2, f32), { crate::config::MAX_TRACKS }> =
             heapless::Vec::new();
         for tr in self.tracker.tracks() {
-            if tr.last_seen == now && tr.teammate.is_some() {
-                let _ = discs.push((tr.measured, tr.radius + tol));
+            if tr.last_seen != now {
+                continue;
+            }
+            let body_near_belief = || {
+                live.iter().any(|&(id, believed, _)| {
+                    let r = self.teammate_radius_of(id);
+                    let reach = r + TEAMMATE_MASK_REACH_M + self.uncertainty_m(id.index());
+                    (tr.radius - inflate - r).abs() <= tol.max(0.5 * r)
+                        && (tr.position - believed).norm_squared() <= reach * reach
+                })
+            };
+            if tr.teammate.is_some() || body_near_belief() {
+                let _ = discs.push((tr.position, tr.radius + tol));
             }
         }
         if discs.is_empty() {
@@ -260,7 +332,8 @@ impl<const N: usize> Controller<N> {
             let (sin, cos) = crate::avoidance::sin_cos(pose.theta + bearing);
             let at = pose.position() + Vec2::new(cos, sin) * s.range_m;
             let r = self.teammate_radius_of(id);
-            self.tracker.observe_identified(now, id, at, r);
+            self.tracker
+                .observe_identified(now, &self.config.tracker, id, at, r);
         }
     }
 
@@ -278,17 +351,25 @@ impl<const N: usize> Controller<N> {
         {
             let _ = self.obstacles.push_nearest(*o, me);
         }
-        let touched: heapless::Vec<Obstacle, 4> = self.touch_obstacles(now).collect();
-        for o in touched {
-            let _ = self.obstacles.push_nearest(o, me);
-        }
+        self.push_touch_obstacles(now, me);
         let own = self.link.sender();
         let memory = self.config.teammate_avoidance.seen_memory;
         let mut placed = [false; MAX_ROBOTS];
-        let params = *self.tracker.params();
+        for o in self.scan_obstacles.as_slice() {
+            if let ObstacleSource::Teammate(id) = o.source()
+                && let Some(p) = placed.get_mut(id.index())
+            {
+                *p = true;
+            }
+        }
+        let params = self.config.tracker;
         for tr in self.tracker.tracks() {
             let Some(id) = tr.teammate else { continue };
-            if id == own || now - tr.identified_at > memory || now - tr.last_seen > memory {
+            if id == own
+                || placed.get(id.index()).copied().unwrap_or(true)
+                || now - tr.identified_at > memory
+                || now - tr.last_seen > memory
+            {
                 continue;
             }
             let heartbeat = self
@@ -305,7 +386,7 @@ impl<const N: usize> Controller<N> {
                 .map_or(tr.radius, |(hb, _)| self.teammate_radius(&hb))
                 .max(tr.radius);
             let age = (now - tr.last_seen).secs_f32().clamp(0.0, 1.0);
-            let centre = tr.measured + velocity * age;
+            let centre = tr.position + velocity * age;
             if let Ok(o) = Obstacle::circle(ObstacleSource::Teammate(id), centre, radius)
                 .and_then(|o| o.with_velocity(velocity))
             {
@@ -331,8 +412,21 @@ impl<const N: usize> Controller<N> {
             // have strayed from its broadcast velocity; and by both robots' uncertainty.
             let overdue = (age.secs_f32() - self.config.protocol.slot_length.secs_f32()).max(0.0);
             let stray = (overdue * TEAMMATE_STRAY_M_S).min(TEAMMATE_STRAY_MAX_M);
-            let radius = self.teammate_radius(&hb) + stray + self.uncertainty_m(i);
             let id = RobotId(i as u8);
+            // A recent touch measured the beliefs' error: correct by it instead of inflating.
+            let touch = self.touch_offset(now, id);
+            let inflation = if touch.is_some() {
+                0.0
+            } else {
+                self.uncertainty_m(i)
+            };
+            let radius = self.teammate_radius(&hb) + stray + inflation;
+            let offset = touch.unwrap_or(Vec2::zeros());
+            let hb = Heartbeat {
+                x: protocol::Coord::from_m(hb.x.m() + offset.x).unwrap_or(hb.x),
+                y: protocol::Coord::from_m(hb.y.m() + offset.y).unwrap_or(hb.y),
+                ..hb
+            };
             let hb = if owner == Some(id) {
                 Heartbeat {
                     vx: protocol::Speed::ZERO,

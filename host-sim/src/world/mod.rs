@@ -69,16 +69,18 @@ impl World {
             .iter()
             .map(|b| b.spec.radius)
             .fold(0.0, f64::max);
-        let landmark_positions: Vec<P2> = world.landmarks.iter().map(|l| l.1).collect();
-        world.landmark_grid.rebuild(landmark_positions);
+        let landmarks = &world.landmarks;
+        world
+            .landmark_grid
+            .rebuild(landmarks.len(), |k| landmarks[k].1);
         world.reindex();
         world
     }
 
     /// Rebuilds the spatial grid from the bodies' positions.
     pub fn reindex(&mut self) {
-        let positions: Vec<P2> = self.bodies.iter().map(|b| b.position).collect();
-        self.grid.rebuild(positions);
+        let bodies = &self.bodies;
+        self.grid.rebuild(bodies.len(), |i| bodies[i].position);
     }
 
     /// Moves every live body by its actuation for `dt` seconds, within its limits. A body that
@@ -129,24 +131,24 @@ impl World {
                 }
             }
             let me = self.bodies[i].position;
-            let mut pressed_by = Vec::new();
-            let mut near = Vec::new();
-            self.grid.near(me, reach, |j| near.push(j));
-            for j in near {
+            // The body pressed against feels it too (the first one; a body is rarely pressed
+            // by two in one step, and the next step finds the other).
+            let mut pressed_by: Option<(usize, P2)> = None;
+            let bodies = &self.bodies;
+            self.grid.near(me, reach, |j| {
                 if j == i {
-                    continue;
+                    return;
                 }
-                let other = &self.bodies[j];
+                let other = &bodies[j];
                 let gap = p.dist(other.position) - r - other.spec.radius;
                 if gap < 0.0 {
                     touching.insert((i.min(j), i.max(j)));
                     press(other.position - p);
-                    pressed_by.push((j, p - other.position));
+                    pressed_by.get_or_insert((j, p - other.position));
                     blocked |= p.dist(other.position) < me.dist(other.position);
                 }
-            }
-            // The body pressed against feels it too.
-            for (j, toward) in pressed_by {
+            });
+            if let Some((j, toward)) = pressed_by {
                 let n = toward.norm();
                 if n > 1e-9 && self.pressed[j].is_none() {
                     self.pressed[j] = Some(toward.scale(1.0 / n));
