@@ -8,7 +8,8 @@ use plotters::prelude::*;
 use crate::sim::Simulation;
 use crate::world::geometry::Obstacle;
 
-const PALETTE: [RGBColor; 8] = [
+/// The colours of series and robots, in turn.
+pub const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -23,60 +24,30 @@ fn err<E: std::fmt::Display>(e: E) -> anyhow::Error {
     anyhow!("plot: {e}")
 }
 
-/// Every robot's true path with its start (◇) and end (●), the obstacles, and the final
-/// formation (as the paper's Figs. 4, 5 and 10).
+/// The smallest box holding `points`: (x min, x max, y min, y max); `None` for no points.
+pub fn extent(points: impl IntoIterator<Item = (f64, f64)>) -> Option<(f64, f64, f64, f64)> {
+    points.into_iter().fold(None, |b, (x, y)| {
+        Some(
+            b.map_or((x, x, y, y), |(x0, x1, y0, y1): (f64, f64, f64, f64)| {
+                (x0.min(x), x1.max(x), y0.min(y), y1.max(y))
+            }),
+        )
+    })
+}
+
+/// The chart of a map: x and y in metres.
+pub type MapChart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// Draws static obstacles: discs filled grey, walls as thick lines.
 ///
 /// # Errors
-/// The file cannot be written.
-pub fn trajectories(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
-    let rows = &sim.metrics.trajectories;
-    if rows.is_empty() {
-        return Ok(());
-    }
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    let mut grow = |x: f64, y: f64| {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    };
-    for r in rows {
-        grow(r.truth.0, r.truth.1);
-    }
-    for o in &sim.world.obstacles {
-        let (a, b) = o.bounds();
-        grow(a.x, a.y);
-        grow(b.x, b.y);
-    }
-    let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1.0);
-    let (w, h) = ((x1 - x0) + 2.0 * pad, (y1 - y0) + 2.0 * pad);
-    let px = 900u32;
-    let py = ((px as f64 * h / w).clamp(300.0, 1200.0)) as u32;
-    let root = SVGBackend::new(path, (px, py)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{}: trajectories", sim.scenario.name),
-            ("sans-serif", 20),
-        )
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .light_line_style(WHITE.mix(0.0))
-        .draw()
-        .map_err(err)?;
-    for o in &sim.world.obstacles {
+/// The drawing fails.
+pub fn draw_obstacles(chart: &mut MapChart<'_, '_>, obstacles: &[Obstacle]) -> anyhow::Result<()> {
+    for o in obstacles {
         match *o {
             Obstacle::Circle { centre, radius } => {
                 let ring: Vec<(f64, f64)> = (0..=48)
@@ -102,6 +73,51 @@ pub fn trajectories(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
             }
         }
     }
+    Ok(())
+}
+
+/// Every robot's true path with its start (◇) and end (●), the obstacles, and the final
+/// formation (as the paper's Figs. 4, 5 and 10).
+///
+/// # Errors
+/// The file cannot be written.
+pub fn trajectories(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
+    let rows = &sim.metrics.trajectories;
+    if rows.is_empty() {
+        return Ok(());
+    }
+    let corners = sim.world.obstacles.iter().flat_map(|o| {
+        let (a, b) = o.bounds();
+        [(a.x, a.y), (b.x, b.y)]
+    });
+    let Some((x0, x1, y0, y1)) = extent(rows.iter().map(|r| (r.truth.0, r.truth.1)).chain(corners))
+    else {
+        return Ok(());
+    };
+    let pad = 0.05 * (x1 - x0).max(y1 - y0).max(1.0);
+    let (w, h) = ((x1 - x0) + 2.0 * pad, (y1 - y0) + 2.0 * pad);
+    let px = 900u32;
+    let py = ((px as f64 * h / w).clamp(300.0, 1200.0)) as u32;
+    let root = SVGBackend::new(path, (px, py)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("{}: trajectories", sim.scenario.name),
+            ("sans-serif", 20),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(45)
+        .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("x (m)")
+        .y_desc("y (m)")
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(err)?;
+    draw_obstacles(&mut chart, &sim.world.obstacles)?;
     for robot in &sim.robots {
         let colour = PALETTE[robot.index % PALETTE.len()];
         let path: Vec<(f64, f64)> = rows
@@ -257,21 +273,9 @@ pub fn lines(
     series: &[(&str, Vec<(f64, f64)>)],
 ) -> anyhow::Result<()> {
     let pts = series.iter().flat_map(|s| s.1.iter());
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for &(x, y) in pts {
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    if !x0.is_finite() {
+    let Some((x0, x1, y0, y1)) = extent(pts.copied()) else {
         return Ok(());
-    }
+    };
     let pad = 0.05 * (y1 - y0).max(1e-3);
     let root = SVGBackend::new(path, (900, 450)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
