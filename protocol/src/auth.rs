@@ -7,7 +7,6 @@
 use crate::units::Slot;
 use aes::Aes128;
 use cmac::{Cmac, KeyInit, Mac};
-use kbkdf::{Counter, Kbkdf, Params};
 
 /// Bytes of MAC each frame carries.
 pub const TAG_LEN: usize = 4;
@@ -35,15 +34,16 @@ pub const EPOCH_KEY_LABEL: &[u8] = b"hetform epoch key";
 /// (integers big-endian). Each epoch's frames are authenticated under their own key, so the
 /// per-sender freshness counters start afresh every epoch and never run out.
 pub fn epoch_key(team: &TeamKey, epoch: u32) -> TeamKey {
-    let context = epoch.to_be_bytes();
-    let params = Params::builder(&team.0)
-        .with_label(EPOCH_KEY_LABEL)
-        .with_context(&context)
-        .build();
-    // One PRF block for a 128-bit key, which the counter's 32 bits always allow.
-    Counter::<Cmac<Aes128>, Aes128>::default()
-        .derive(params)
-        .map_or(TeamKey([0; 16]), |k| TeamKey(k.into()))
+    // One PRF block, written out: a library KBKDF (RustCrypto's `kbkdf`, against which a test
+    // checks this) also runs its double-pipeline PRF in counter mode, a second CMAC and key
+    // schedule, and needs more stack than a 16 KiB robot has at boot.
+    let mut mac = Cmac::<Aes128>::new(&team.0.into());
+    mac.update(&1u32.to_be_bytes());
+    mac.update(EPOCH_KEY_LABEL);
+    mac.update(&[0]);
+    mac.update(&epoch.to_be_bytes());
+    mac.update(&128u32.to_be_bytes());
+    TeamKey(mac.finalize().into_bytes().into())
 }
 
 /// A keyed CMAC: the AES key schedule and CMAC subkeys are computed once, at construction.
@@ -223,19 +223,27 @@ mod tests {
 
     #[test]
     fn epoch_keys_differ_by_epoch_and_team_and_follow_sp_800_108() {
+        use kbkdf::{Counter, Kbkdf, Params};
         let team = TeamKey(*b"hetform test key");
         let k0 = epoch_key(&team, 0);
         assert_ne!(k0, epoch_key(&team, 1));
         assert_ne!(k0, epoch_key(&TeamKey(*b"another team key"), 0));
         assert_ne!(k0, team);
-        // The derivation written out by hand: one CMAC over the SP 800-108 counter-mode input.
-        let mut mac = Cmac::<Aes128>::new(&team.0.into());
-        mac.update(&1u32.to_be_bytes());
-        mac.update(EPOCH_KEY_LABEL);
-        mac.update(&[0]);
-        mac.update(&7u32.to_be_bytes());
-        mac.update(&128u32.to_be_bytes());
-        let by_hand: [u8; 16] = mac.finalize().into_bytes().into();
-        assert_eq!(epoch_key(&team, 7).0, by_hand);
+        // RustCrypto's SP 800-108 counter mode with CMAC-AES128 derives the same keys.
+        for epoch in [0, 1, 7, 258, u32::MAX] {
+            let context = epoch.to_be_bytes();
+            let params = Params::builder(&team.0)
+                .with_label(EPOCH_KEY_LABEL)
+                .with_context(&context)
+                .build();
+            let theirs = Counter::<Cmac<Aes128>, Aes128>::default()
+                .derive(params)
+                .unwrap();
+            assert_eq!(
+                epoch_key(&team, epoch).0,
+                <[u8; 16]>::from(theirs),
+                "epoch {epoch}"
+            );
+        }
     }
 }

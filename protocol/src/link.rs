@@ -62,56 +62,47 @@ impl RxStats {
     }
 }
 
-/// The keys of two epochs: the receiver's own and one other (a neighbour's, near an epoch's
-/// boundary). Epochs 0 and 1 at boot; any other is derived once, when first needed.
+/// The MAC keys of the key epochs: the team key, and the authenticator of one epoch (the
+/// robot's own, once it knows the team's clock), derived once. A frame of another epoch (a
+/// neighbour's, in the few slots around a boundary while clocks differ) is verified with a key
+/// derived for it alone: its cost, one derivation, is bounded by the epoch window
+/// ([`Link::set_clock`]) and paid only near boundaries, which is cheaper in RAM than a second
+/// cached authenticator.
 #[derive(Debug, Clone)]
 struct EpochKeys {
     team: TeamKey,
-    cached: [(u32, Authenticator); 2],
-    /// The entry to replace next, unless it holds the epoch to keep.
-    next: usize,
+    cached: (u32, Authenticator),
 }
 
 impl EpochKeys {
     fn new(team: &TeamKey) -> Self {
         Self {
             team: team.clone(),
-            cached: [
-                (0, Authenticator::for_epoch(team, 0)),
-                (1, Authenticator::for_epoch(team, 1)),
-            ],
-            next: 0,
+            cached: (0, Authenticator::for_epoch(team, 0)),
         }
     }
 
-    /// The authenticator of `epoch`, derived if it is not cached; `keep` is an epoch whose entry
-    /// must not be replaced (the receiver's own).
-    fn get(&mut self, epoch: u32, keep: Option<u32>) -> &Authenticator {
-        let [a, b] = &self.cached;
-        let k = if a.0 == epoch {
-            0
-        } else if b.0 == epoch {
-            1
-        } else {
-            let k = if Some(self.cached_epoch(self.next)) == keep {
-                1 - self.next
+    /// `f` with the authenticator of `epoch`. `own` is the robot's own epoch if it knows it:
+    /// that one is cached; any other is derived for the call alone. Without an own epoch, the
+    /// epoch asked for is cached.
+    fn with<R>(&mut self, epoch: u32, own: Option<u32>, f: impl FnOnce(&Authenticator) -> R) -> R {
+        if self.cached.0 != epoch {
+            if own.is_none_or(|own| own == epoch) {
+                self.cached = (epoch, Authenticator::for_epoch(&self.team, epoch));
             } else {
-                self.next
-            };
-            if let Some(entry) = self.cached.get_mut(k) {
-                *entry = (epoch, Authenticator::for_epoch(&self.team, epoch));
+                return with_derived(&self.team, epoch, f);
             }
-            self.next = 1 - k;
-            k
-        };
-        let [a, b] = &self.cached;
-        if k == 0 { &a.1 } else { &b.1 }
+        }
+        f(&self.cached.1)
     }
+}
 
-    fn cached_epoch(&self, k: usize) -> u32 {
-        let [a, b] = &self.cached;
-        if k == 0 { a.0 } else { b.0 }
-    }
+/// `f` with a key derived for one call: out of line, so that the second authenticator is on the
+/// stack only in the few slots around an epoch boundary, not in every step's frame.
+#[cold]
+#[inline(never)]
+fn with_derived<R>(team: &TeamKey, epoch: u32, f: impl FnOnce(&Authenticator) -> R) -> R {
+    f(&Authenticator::for_epoch(team, epoch))
 }
 
 /// One robot's link: it sends as `sender` and accepts frames from ids below `SENDERS`.
@@ -194,11 +185,13 @@ impl<const SENDERS: usize> Link<SENDERS> {
             return Err(Error::EncodeSlotFull);
         }
         let stamp = Stamp { slot, index };
-        let keep = self.clock.map(Slot::epoch);
-        let auth = self.keys.get(slot.epoch(), keep);
-        let wire = encode_frame(auth, self.sender, stamp, message, out)?;
+        let own = self.clock.map(Slot::epoch);
+        let sender = self.sender;
+        let len = self.keys.with(slot.epoch(), own, |auth| {
+            encode_frame(auth, sender, stamp, message, out).map(<[u8]>::len)
+        })?;
         self.last_sent = Some(stamp);
-        Ok(wire)
+        Ok(&out[..len])
     }
 
     /// Decodes, authenticates and checks the freshness of one wire frame; counts the outcome.
@@ -218,7 +211,7 @@ impl<const SENDERS: usize> Link<SENDERS> {
         if own.is_some_and(|own| epoch.abs_diff(own) > 1) {
             return Err(Error::DecodeEpoch);
         }
-        let frame = received.verify(self.keys.get(epoch, own))?;
+        let frame = self.keys.with(epoch, own, |auth| received.verify(auth))?;
         if frame.sender == RobotId::UNASSIGNED {
             return match frame.message {
                 Message::SlotClaim(_) => Ok(frame),
