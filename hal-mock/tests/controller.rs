@@ -103,7 +103,9 @@ fn broadcast_from_r0(r0: &mut Link<8>, slot: u32, x: f32, y: f32, q: f32, alpha:
         theta: Angle::ZERO,
         validity: Validity::from_q(q).unwrap(),
         alpha: Alpha::from_alpha(alpha).unwrap(),
-        uncertainty: PoseUncertainty::from_covariance(0.01, 0.0, 0.01).unwrap(),
+        // The most certain code (1 mm): never less certain than the receiver, so the update
+        // takes the whole gain ε (the formation protocol's uncertainty weight is 1).
+        uncertainty: PoseUncertainty::from_covariance(0.0, 0.0, 0.0).unwrap(),
     });
     let mut buf = [0u8; MAX_FRAME_LEN];
     r0.encode(Slot(slot), &m, &mut buf).unwrap().to_vec()

@@ -102,8 +102,10 @@
 //! **Tolerance:** boundaries that differ by less than `settle` never give a broadcast outside
 //! the slot its receivers believe in; up to `resync_window` slots of disagreement lose no
 //! update (broadcasts name their slot, so they are applied whatever the receiver's clock says);
-//! a broadcast farther off is ignored, three in a row win (a robot whose own clock jumped
-//! follows the team). A robot that has heard no broadcast yet adopts the first.
+//! a broadcast farther off is dropped, unless a second teammate shows the same jump (a robot
+//! whose own clock jumped follows the team; one teammate with a wild clock moves no one). A
+//! robot that has heard no broadcast yet adopts the first. The rules, and those that keep one
+//! teammate from dragging the formation, are in `protocol::clock` and `protocol::feedback`.
 //! **Requirement:** settle > radio latency + 2 control steps (e.g. 100 ms at 20 Hz).
 //!
 //! # Travelling in formation

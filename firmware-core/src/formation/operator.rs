@@ -111,6 +111,15 @@ impl Factor {
     /// k = 1.
     pub const ONE: Self = Self(1.0);
 
+    /// k from the wire's quantised α and q, as every receiver of a pose broadcast computes it
+    /// (and the sender for itself, so that both agree bit for bit). Always valid: the wire's α is
+    /// inside (-1, 1) and its q inside (0, 1).
+    pub fn from_wire(alpha: protocol::Alpha, q: protocol::Validity) -> Self {
+        Operator::new_checked(alpha.alpha())
+            .and_then(|op| op.factor(q.q()))
+            .unwrap_or(Self::ONE)
+    }
+
     /// The value k.
     pub const fn value(self) -> f32 {
         self.0

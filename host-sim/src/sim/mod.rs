@@ -13,7 +13,7 @@ pub mod metrics;
 pub mod robot;
 
 use anyhow::{Context, bail};
-use firmware_core::formation::{Formation, Operator};
+use firmware_core::formation::{Factor, Formation};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::time::Instant;
 use protocol::{Alpha, RobotId, Role, Shape, Validity};
@@ -35,11 +35,9 @@ use robot::{AnyRunner, RobotSetup, Senses, SimRobot, TeamSetup, controller_confi
 /// The operator factor k = 1 + α e^(-q) of Definition 2, from the wire's quantised α and q, as
 /// the robots themselves compute it.
 pub fn factor(alpha: f64, q: f64) -> f64 {
-    let a = Alpha::from_alpha(alpha as f32).map_or(0.0, |a| a.alpha());
-    let q = Validity::from_code((q * 256.0).floor().clamp(0.0, 255.0) as u8).q();
-    Operator::new_checked(a)
-        .and_then(|op| op.factor(q))
-        .map_or(1.0, |k| k.value() as f64)
+    let a = Alpha::from_alpha(alpha as f32).unwrap_or(Alpha::ZERO);
+    let q = Validity::from_code((q * 256.0).floor().clamp(0.0, 255.0) as u8);
+    Factor::from_wire(a, q).value() as f64
 }
 
 /// A pending or running step of the formation sequence.

@@ -32,7 +32,12 @@ pub struct Sim {
     air: Vec<(usize, Frame)>,
     pub frames_sent: u64,
     pub frames_lost: u64,
+    /// A faulty member: rewrites (or adds to, or drops) what bot `i` sends at `now_us`.
+    pub tamper: Option<Tamper>,
 }
+
+/// `(bot, now_us, its frames of this step)`: what a faulty member does to its own frames.
+pub type Tamper = Box<dyn FnMut(usize, i64, &mut Vec<Frame>)>;
 
 impl Sim {
     pub fn new(loss: f32, seed: u64, dt_ms: i64) -> Self {
@@ -45,6 +50,7 @@ impl Sim {
             air: Vec::new(),
             frames_sent: 0,
             frames_lost: 0,
+            tamper: None,
         }
     }
 
@@ -102,20 +108,25 @@ impl Sim {
             }
             // The link would stamp and authenticate each frame; the protocol reads the stamp's
             // slot and the sender.
-            for (index, message) in out.send.iter().enumerate() {
-                let stamp = Stamp {
-                    slot: out.slot,
-                    index: index as u8,
-                };
-                let frame = Frame {
+            let mut frames: Vec<Frame> = out
+                .send
+                .iter()
+                .enumerate()
+                .map(|(index, message)| Frame {
                     sender: out.id,
-                    stamp,
+                    stamp: Stamp {
+                        slot: out.slot,
+                        index: index as u8,
+                    },
                     message: message.clone(),
-                };
-                next.push((i, frame));
-                self.frames_sent += 1;
-            }
+                })
+                .collect();
             b.last = Some(out);
+            if let Some(tamper) = self.tamper.as_mut() {
+                tamper(i, self.now_us, &mut frames);
+            }
+            self.frames_sent += frames.len() as u64;
+            next.extend(frames.into_iter().map(|f| (i, f)));
         }
         self.air = next;
         self.now_us += self.dt_us;

@@ -6,6 +6,7 @@ use core::fmt;
 use core::mem::MaybeUninit;
 
 use crate::config::MAX_ROBOTS;
+use crate::fastmath;
 use crate::formation::assign::Hungarian;
 use crate::formation::operator::{Factor, Operator};
 use crate::formation::route::Route;
@@ -91,16 +92,34 @@ pub struct ProtocolStats {
     pub updates: u32,
     /// Pose broadcasts sent.
     pub broadcasts: u32,
-    /// Broadcasts ignored: duplicates, stale, unknown place, bad values.
-    pub ignored: u32,
-    /// Slot clock resynchronisations.
+    /// Pose broadcasts received and dropped, by reason.
+    pub poses_dropped: PoseDrops,
+    /// Broadcast positions that had moved farther than the sender's body can since its last
+    /// broadcast: used as far as the body could have gone.
+    pub moves_clamped: u32,
+    /// Slot clock resynchronisations within the window.
     pub resyncs: u32,
+    /// Slot clock jumps beyond the window, which two teammates agreed on.
+    pub clock_jumps: u32,
     /// Formation switches applied.
     pub switches: u32,
     /// Teammates dropped from the schedule after K silent slots.
     pub drops: u32,
     /// Commands refused on receipt (shape does not build, older than the one in force).
     pub commands_refused: u32,
+}
+
+/// Why received pose broadcasts were not applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PoseDrops {
+    /// The slot was beyond the resync window, and no second teammate agreed.
+    pub out_of_window: u32,
+    /// A second broadcast from the same robot in one period, or an older slot than one applied.
+    pub repeated: u32,
+    /// The sender or this robot holds no place in the formation in force.
+    pub unplaced: u32,
+    /// This robot's own estimate was not finite.
+    pub no_estimate: u32,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -111,6 +130,10 @@ struct Member {
     applied: Option<u32>,
     /// Its x̄ as last broadcast.
     x_bar: Option<Vec2>,
+    /// Its physical position as last used (after the speed bound), and that broadcast's slot.
+    seen: Option<(Vec2, u32)>,
+    /// Its body's top speed, from its heartbeats.
+    top_speed: Option<TopSpeed>,
     /// Its place in the formation in force, or NO_PLACE.
     place: u8,
 }
@@ -120,6 +143,8 @@ impl Member {
         heard: None,
         applied: None,
         x_bar: None,
+        seen: None,
+        top_speed: None,
         place: NO_PLACE,
     };
 }
@@ -183,10 +208,7 @@ pub struct Protocol {
     cfg: ProtocolConfig,
     id: RobotId,
     claim: Option<Claim>,
-    clock_base: Instant,
-    slot_base: u32,
-    synced: bool,
-    out_of_window: u8,
+    clock: clock::SlotClock,
     members: [Member; MAX_ROBOTS],
     active: Option<Active>,
     pending: Option<Pending>,
@@ -210,12 +232,6 @@ fn validity_code(q: f32) -> Validity {
 
 fn alpha_code(alpha: f32) -> Alpha {
     Alpha::from_alpha(alpha).unwrap_or(Alpha::ZERO)
-}
-
-fn factor_of(alpha: Alpha, q: Validity) -> Factor {
-    Operator::new_checked(alpha.alpha())
-        .and_then(|op| op.factor(q.q()))
-        .unwrap_or(Factor::ONE)
 }
 
 impl Protocol {
@@ -245,10 +261,7 @@ impl Protocol {
             cfg = cfg;
             id = cfg.id;
             claim = claim;
-            clock_base = cfg.epoch;
-            slot_base = 0;
-            synced = false;
-            out_of_window = 0;
+            clock = clock::SlotClock::new(&cfg);
             members => |place| init_array(place, |_| Member::NEW);
             active = None;
             pending = None;
@@ -330,10 +343,13 @@ impl Protocol {
         };
         match message {
             Message::Pose(p) => self.handle_pose(now, obs, idx, theirs, p),
-            Message::Heartbeat(_) => {
+            Message::Heartbeat(h) => {
                 let slot = self.slot_at(now);
                 if self.plausible(theirs, slot) {
                     self.hear(idx, slot);
+                    if let Some(m) = self.members.get_mut(idx) {
+                        m.top_speed = Some(h.top_speed);
+                    }
                 }
             }
             Message::Formation(c) => {
