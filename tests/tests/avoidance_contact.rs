@@ -147,6 +147,12 @@ fn a_laser_robot_with_a_wrong_belief_crosses_a_teammates_path_untouched() {
     crossings(true);
 }
 
+/// Half the distance between the pinned pair's centres: 1 mm more than an Aibo's radius, so
+/// that the scene's placer (which refuses starts that overlap, and a decimal centre's rounding
+/// can make two exactly touching bodies overlap by 10⁻¹⁶ m) takes it; they touch in the first
+/// control step.
+const PRESSED_M: f64 = 0.1505;
+
 /// Two Aibos pressed together, each driving to a goal behind the other, each believing the other
 /// a metre to the side (their beliefs are 0.5 m off in opposite directions): the bumpers feel
 /// it, both back off, and they pass.
@@ -173,11 +179,11 @@ start = {{ x = {:.3}, y = {:.3}, theta_deg = 180 }}
 goal = {{ x = {:.3}, y = {:.3} }}
 localization = {{ tracker = {{ noise_m = 0.01, bias = -0.1 }} }}
 "#,
-            x - 0.15,
+            x - PRESSED_M,
             y,
             x + 3.0,
             y,
-            x + 0.15,
+            x + PRESSED_M,
             y,
             x - 3.0,
             y
@@ -219,7 +225,10 @@ localization = {{ tracker = {{ noise_m = 0.01, bias = -0.1 }} }}
     }
 }
 
-/// A goal inside a post: reported once; the robot goes as near as it keeps its margin, and stays.
+/// A goal inside a post's safety circle: reported once; the robot goes as near as it keeps its
+/// margin, and stays. The scene's placer refuses a goal whose body would overlap the post, so the
+/// goal lies in the band the avoider keeps free (post radius 0.5 m, Pioneer 0.25 m, safety
+/// margin 0.1 m: the goal 0.8 m from the post's centre, 0.05 m inside the margin).
 #[test]
 fn a_goal_inside_an_obstacle_is_reported_once() {
     let sim = run(r#"name = "blocked"
@@ -234,7 +243,7 @@ start = { x = 0.0, y = 0.0, theta_deg = 0 }
 goal = { x = 4.0, y = 0.0 }
 localization = { tracker = { noise_m = 0.01 } }
 [[obstacles]]
-circle = { x = 4.0, y = 0.0, r = 0.5 }
+circle = { x = 4.8, y = 0.0, r = 0.5 }
 "#);
     let reported = events(&sim, "target inside an obstacle");
     println!("goal in a post: reported {reported} times");
