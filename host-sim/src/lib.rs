@@ -5,6 +5,7 @@ pub mod bench;
 pub mod mrclam;
 pub mod paper;
 pub mod plot;
+pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod sim;

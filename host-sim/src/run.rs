@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 
-use crate::plot;
 use crate::scenario::Scenario;
 use crate::sim::Simulation;
+use crate::{plot, replay};
 
 /// Arguments of `host-sim run`.
 #[derive(Debug, clap::Args)]
@@ -54,7 +54,8 @@ pub fn simulate(scenario: Scenario, seed: u64, quiet: bool) -> anyhow::Result<Si
     Ok(sim)
 }
 
-/// Writes a finished run's trajectories (CSV), metrics (JSON) and plots (SVG) into `dir`.
+/// Writes a finished run's trajectories (CSV), metrics (JSON), plots (SVG) and replay page
+/// (`replay.html`, see [`crate::replay`]) into `dir`.
 ///
 /// # Errors
 /// The folder or a file cannot be written.
@@ -82,6 +83,9 @@ pub fn write_outputs(sim: &Simulation, dir: &Path) -> anyhow::Result<()> {
     std::fs::write(dir.join("metrics.json"), metrics + "\n")?;
     plot::trajectories(sim, &dir.join("trajectories.svg"))?;
     plot::formation_error(sim, &dir.join("formation_error.svg"))?;
+    if sim.record {
+        replay::write(sim, &dir.join("replay.html"))?;
+    }
     Ok(())
 }
 

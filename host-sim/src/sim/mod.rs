@@ -10,6 +10,7 @@
 //! of threads.
 
 pub mod metrics;
+pub mod recording;
 pub mod robot;
 
 use anyhow::{Context, bail};
@@ -73,6 +74,8 @@ pub struct Simulation {
     waypoints: Vec<Vec2>,
     /// Record trajectories and per-step series (off for benchmarks).
     pub record: bool,
+    /// What replays need, while `record` is on.
+    pub recording: recording::Recording,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -336,6 +339,7 @@ impl Simulation {
                     Noise::new(seed, setup.index, 2),
                     Noise::new(seed, setup.index, 4),
                 ],
+                recorded_scan: None,
             });
         }
         let receivers = (0..robots.len()).map(|i| Receiver::new(seed, i)).collect();
@@ -366,6 +370,7 @@ impl Simulation {
             faults_done,
             waypoints,
             record: true,
+            recording: recording::Recording::default(),
         })
     }
 
@@ -435,6 +440,7 @@ impl Simulation {
         let camera_every = ((self.scenario.control_hz / 10.0).round() as u64).max(1);
         let laser_every = ((self.scenario.control_hz / 5.0).round() as u64).max(1);
         let world = &self.world;
+        let record = self.record;
         self.robots.par_iter_mut().for_each(|robot| {
             let i = robot.index;
             if !world.bodies[i].alive {
@@ -448,6 +454,9 @@ impl Simulation {
             }
             if let (0, Some(laser)) = (control_index % laser_every, robot.senses.laser) {
                 let scan = world.laser_scan(i, &laser, &mut robot.noise[2]);
+                if record {
+                    robot.recorded_scan = Some(scan.clone());
+                }
                 with_runner!(&mut robot.runner, r => r.range.scan = Some(scan));
             }
             let tracker = robot.senses.tracker.map(|(sigma, bias)| {
@@ -469,9 +478,21 @@ impl Simulation {
                 sent.push((robot.index, frame));
             }
         }
+        if self.record {
+            for robot in &mut self.robots {
+                if let Some(scan) = robot.recorded_scan.take() {
+                    self.recording.scan(robot.index, &scan);
+                }
+            }
+            self.recording.sent(control_index, &sent);
+        }
         let due = self
             .world
             .carry_frames(sent, &mut self.receivers, &self.teams, &self.radio);
+        if self.record {
+            let latency = self.radio.latency_steps as u64;
+            self.recording.delivered(control_index, latency, &due);
+        }
         for (j, frame) in due {
             self.robots[j].deliver(frame);
         }
@@ -481,6 +502,9 @@ impl Simulation {
             };
             let e = out.events;
             let (x, y) = (out.estimate.x, out.estimate.y);
+            if self.record {
+                self.recording.stuck(t, robot.index, e.stuck);
+            }
             let (lost, found) = (e.lost && !robot.was_lost, !e.lost && robot.was_lost);
             robot.was_lost = e.lost;
             for (happened, what) in [
@@ -705,7 +729,13 @@ impl Simulation {
         let last_step = self.scenario.formations.len().saturating_sub(1);
         let at_goal = sample.at_goal;
         let record = self.record;
+        let rows = self.metrics.trajectories.len();
         self.metrics.push(sample, record);
+        if self.metrics.trajectories.len() > rows {
+            let mut recording = std::mem::take(&mut self.recording);
+            recording.capture(self, t);
+            self.recording = recording;
+        }
         let stop = &self.scenario.stop;
         (stop.on_converged
             && self.phase == Phase::Step(last_step)

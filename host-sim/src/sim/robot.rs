@@ -125,6 +125,9 @@ pub struct SimRobot {
     pub was_lost: bool,
     /// Noise streams: odometry, camera, laser, tracker.
     pub noise: [Noise; 4],
+    /// The laser scan it was given this step, kept for the recording (see
+    /// [`super::recording`]) while the simulation records.
+    pub recorded_scan: Option<firmware_core::sensors::RangeScan>,
 }
 
 /// What the simulation needs to configure one robot.
