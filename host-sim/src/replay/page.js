@@ -378,15 +378,17 @@
       ctx.strokeStyle = "rgba(214,39,40,0.28)";
       ctx.beginPath();
       const hits = [];
+      // Beams that returned, to what they hit; a beam that saw nothing is not drawn.
       for (let b = 0; b < beams; b++) {
         const v = SCANS[base + b];
-        const range = v === 255 ? max : (v / 254) * max;
+        if (v === 255) continue;
+        const range = (v / 254) * max;
         const a = r.theta + amin + b * inc;
         const hx = r.x + range * Math.cos(a);
         const hy = r.y + range * Math.sin(a);
         ctx.moveTo(sx(r.x), sy(r.y));
         ctx.lineTo(sx(hx), sy(hy));
-        if (v !== 255) hits.push([hx, hy]);
+        hits.push([hx, hy]);
       }
       ctx.stroke();
       ctx.fillStyle = "rgba(214,39,40,0.8)";
