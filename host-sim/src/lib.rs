@@ -2,6 +2,7 @@
 //! modules, and the integration tests call them directly.
 
 pub mod bench;
+pub mod mcap_export;
 pub mod mrclam;
 pub mod paper;
 pub mod plot;
@@ -9,4 +10,5 @@ pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;
 pub mod world;

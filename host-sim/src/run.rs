@@ -23,6 +23,9 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also write the run as MCAP to this file, for Foxglove.
+    #[arg(long, value_name = "FILE")]
+    pub mcap: Option<PathBuf>,
 }
 
 /// A progress bar on stderr for a run of `name`, unless quiet.
@@ -155,6 +158,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let name = scenario.name.clone();
     let sim = simulate(scenario, seed, args.quiet)?;
     write_outputs(&sim, &dir)?;
+    if let Some(path) = &args.mcap {
+        crate::mcap_export::write(&sim, path)?;
+    }
     print_table(
         &format!("{name} (seed {seed}) → {}", dir.display()),
         &summary_rows(&sim),

@@ -116,7 +116,7 @@ fn missing(out: &mut Vec<u8>, values: usize) {
 }
 
 /// What kind of mark an event of the metrics is, from its text.
-fn kind_of(what: &str) -> &'static str {
+pub(crate) fn kind_of(what: &str) -> &'static str {
     if what.starts_with("collision") {
         "collision"
     } else if what.starts_with("formation switch") {
