@@ -22,6 +22,7 @@ from its ELF (llvm-size), then checks:
 """
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -99,8 +100,41 @@ def is_budget(key):
     return key.startswith(BUDGET_PREFIXES) or key.endswith(BUDGET_SUFFIXES)
 
 
+def toolchain():
+    """Makes sure the pinned toolchain has what this needs: the Cortex-M4F target's core library
+    and llvm-tools (llvm-size). A fresh machine has the toolchain but neither; `rustup toolchain
+    install` in the repository reads rust-toolchain.toml (channel, components, targets) and adds
+    them. Without rustup, says the one command."""
+    def missing():
+        found = subprocess.run(["rustc", "--print", "sysroot"], capture_output=True, text=True,
+                               cwd=HERE)
+        if found.returncode != 0:
+            return ["the pinned toolchain"]
+        sysroot = found.stdout.strip()
+        core = os.path.join(sysroot, "lib", "rustlib", TARGET, "lib")
+        gaps = [] if os.path.isdir(core) else [f"the {TARGET} target"]
+        return gaps + ([] if os.path.exists(llvm_size()) else ["llvm-tools (llvm-size)"])
+    gaps = missing()
+    if not gaps:
+        return
+    repo = os.path.dirname(HERE)
+    command = f"(cd {repo} && rustup toolchain install)"
+    if shutil.which("rustup") is None:
+        sys.exit(f"check.py: the toolchain lacks {' and '.join(gaps)}, and there is no rustup "
+                 f"to add them; install rustup, then run: {command}")
+    print(f"check.py: the toolchain lacks {' and '.join(gaps)}; adding what rust-toolchain.toml "
+          "lists", flush=True)
+    run(["rustup", "toolchain", "install"], cwd=repo)
+    gaps = missing()
+    if gaps:
+        sys.exit(f"check.py: still missing {' and '.join(gaps)} after {command}")
+
+
 def main():
     bless = "--bless" in sys.argv
+    toolchain()
+    if shutil.which(QEMU[0]) is None:
+        sys.exit(f"check.py: {QEMU[0]} is not installed (Debian: apt-get install qemu-system-arm)")
     run(["cargo", "build", "--release", "--bins"], cwd=HERE)
     figures = {}
     for name in BINARIES:

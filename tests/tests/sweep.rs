@@ -29,7 +29,7 @@ fn args(out: &Path, shard: Option<&str>, sets: &[&str]) -> Args {
     }
 }
 
-fn merge(out: &Path, dirs: &[PathBuf]) -> anyhow::Result<()> {
+fn merge(out: &Path, dirs: &[PathBuf]) -> Result<(), String> {
     sweep::run(&Args {
         scenario: None,
         seeds: String::new(),
@@ -39,6 +39,7 @@ fn merge(out: &Path, dirs: &[PathBuf]) -> anyhow::Result<()> {
         out: Some(out.to_path_buf()),
         quiet: true,
     })
+    .map_err(|e| format!("{e:#}"))
 }
 
 fn rows(dir: &Path) -> Vec<Row> {
@@ -122,7 +123,7 @@ fn shards_merged_are_the_whole_sweep_and_rows_are_single_runs() {
     .unwrap();
     let mut mixed = shards[..2].to_vec();
     mixed.push(foreign);
-    let e = merge(&root.join("y"), &mixed).unwrap_err().to_string();
+    let e = merge(&root.join("y"), &mixed).unwrap_err();
     assert!(e.contains("different sweep"), "{e}");
     let _ = std::fs::remove_dir_all(&root);
 }
