@@ -25,6 +25,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tomllib
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 TARGET = "thumbv7em-none-eabihf"
@@ -102,32 +103,37 @@ def is_budget(key):
 
 def toolchain():
     """Makes sure the pinned toolchain has what this needs: the Cortex-M4F target's core library
-    and llvm-tools (llvm-size). A fresh machine has the toolchain but neither; `rustup toolchain
-    install` in the repository reads rust-toolchain.toml (channel, components, targets) and adds
-    them. Without rustup, says the one command."""
+    and llvm-tools (llvm-size). A fresh machine may have the toolchain but neither, and
+    `rustup toolchain install` then only says it is installed: this adds the targets and
+    components that rust-toolchain.toml lists, with rustup. Without rustup, says the command."""
     def missing():
         found = subprocess.run(["rustc", "--print", "sysroot"], capture_output=True, text=True,
                                cwd=HERE)
         if found.returncode != 0:
             return ["the pinned toolchain"]
-        sysroot = found.stdout.strip()
-        core = os.path.join(sysroot, "lib", "rustlib", TARGET, "lib")
+        core = os.path.join(found.stdout.strip(), "lib", "rustlib", TARGET, "lib")
         gaps = [] if os.path.isdir(core) else [f"the {TARGET} target"]
         return gaps + ([] if os.path.exists(llvm_size()) else ["llvm-tools (llvm-size)"])
     gaps = missing()
     if not gaps:
         return
     repo = os.path.dirname(HERE)
-    command = f"(cd {repo} && rustup toolchain install)"
+    with open(os.path.join(repo, "rust-toolchain.toml"), "rb") as f:
+        pinned = tomllib.load(f)["toolchain"]
+    commands = [["rustup", "toolchain", "install"],
+                ["rustup", "target", "add", *pinned.get("targets", [])],
+                ["rustup", "component", "add", *pinned.get("components", [])]]
+    said = " && ".join(" ".join(c) for c in commands)
     if shutil.which("rustup") is None:
-        sys.exit(f"check.py: the toolchain lacks {' and '.join(gaps)}, and there is no rustup "
-                 f"to add them; install rustup, then run: {command}")
+        sys.exit(f"check.py: the toolchain lacks {' and '.join(gaps)}, and there is no rustup to "
+                 f"add them; install rustup, then in {repo} run: {said}")
     print(f"check.py: the toolchain lacks {' and '.join(gaps)}; adding what rust-toolchain.toml "
           "lists", flush=True)
-    run(["rustup", "toolchain", "install"], cwd=repo)
+    for command in commands:
+        run(command, cwd=repo)
     gaps = missing()
     if gaps:
-        sys.exit(f"check.py: still missing {' and '.join(gaps)} after {command}")
+        sys.exit(f"check.py: still missing {' and '.join(gaps)} after: {said}")
 
 
 def main():
