@@ -532,7 +532,8 @@ mod tests {
         for th in [-3.0, -1.0, 0.0, 0.5, 3.1] {
             let q = yaw(th);
             let n = q["z"].as_f64().unwrap().hypot(q["w"].as_f64().unwrap());
-            assert!((n - 1.0).abs() < 1e-12);
+            // z and w are rounded to 10⁻⁴ each.
+            assert!((n - 1.0).abs() < 1.5e-4, "{n}");
         }
         assert_eq!(time(1.25), json!({ "sec": 1, "nsec": 250_000_000 }));
     }

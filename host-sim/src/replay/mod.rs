@@ -508,9 +508,10 @@ mod tests {
                 let budget = 1e6;
                 let s = stride_for(frames, per, budget);
                 let kept = thin(frames, s).len();
-                // One extra frame (the last) at most over the budget.
+                // Every s-th frame is ceil(frames / s) <= frames / s + 1 of them, and the last
+                // may be added: two frames at most past the budget.
                 assert!(
-                    ((kept - 1) * per) as f64 * 4.0 / 3.0 <= budget,
+                    (kept.saturating_sub(2) * per) as f64 * 4.0 / 3.0 <= budget,
                     "{frames} {per}"
                 );
             }
