@@ -3,10 +3,13 @@
 
 pub mod bench;
 pub mod crowd;
+pub mod mcap_export;
 pub mod mrclam;
 pub mod paper;
 pub mod plot;
+pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;
 pub mod world;
