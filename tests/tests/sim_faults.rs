@@ -93,42 +93,48 @@ fn a_kidnapped_robot_recovers_and_the_team_re_forms() {
 }
 
 #[test]
-fn a_robot_whose_camera_goes_dark_stops_and_the_team_holds() {
+fn a_robot_whose_camera_goes_dark_is_uncertain_not_lost_and_the_team_holds() {
+    // Lost is decided from the belief (firmware-core's controller/lost.rs), not from the time
+    // since the last sighting: R2 dead-reckons in its place, its belief stays where it is and
+    // agrees with nothing new, so it keeps its slot and broadcasts its (growing) uncertainty.
     let sim = run("camera_dark");
-    let r2 = &sim.robots.iter().find(|r| r.name == "R2").unwrap().name;
-    let lost_at = sim
-        .metrics
-        .events
-        .iter()
-        .find(|e| &e.1 == r2 && e.2.starts_with("lost"))
-        .map(|e| e.0)
-        .expect("R2 counts itself lost");
-    println!("camera_dark: dark at 40 s, R2 lost at {lost_at:.1} s");
-    assert!(
-        (40.0..70.0).contains(&lost_at),
-        "q fell too slowly or too soon: lost at {lost_at}"
-    );
-    assert!(
-        !sim.metrics
-            .events
-            .iter()
-            .any(|e| &e.1 == r2 && e.2.starts_with("found")),
-        "a robot without a camera cannot find itself again"
-    );
-    // Lost, it stays where it stopped.
-    let index = sim.robots.iter().position(|r| &r.name == r2).unwrap();
-    let path: Vec<(f64, f64)> = sim
+    let index = sim.robots.iter().position(|r| r.name == "R2").unwrap();
+    let dark_at = 40.0;
+    let judged: Vec<f64> = sim
         .metrics
         .trajectories
         .iter()
-        .filter(|t| t.robot == index && t.t >= lost_at + 2.0)
-        .map(|t| (t.truth.0, t.truth.1))
+        .filter(|t| t.robot == index && t.t >= dark_at)
+        .map(|t| (t.truth.0 - t.estimate.0).hypot(t.truth.1 - t.estimate.1))
         .collect();
-    let moved = path
+    assert!(
+        judged.len() > 100,
+        "only {} samples of R2 after dark",
+        judged.len()
+    );
+    let worst = judged.iter().copied().fold(0.0, f64::max);
+    println!(
+        "camera_dark: R2's worst position error after dark, over {} samples: {worst:.3} m",
+        judged.len()
+    );
+    assert!(worst < 0.3, "R2's dead reckoning drifted {worst} m");
+    let lost: Vec<_> = sim
+        .metrics
+        .events
         .iter()
-        .map(|p| (p.0 - path[0].0).hypot(p.1 - path[0].1))
-        .fold(0.0, f64::max);
-    assert!(moved < 0.05, "R2 drove {moved} m while lost");
+        .filter(|e| e.1 == "R2" && e.2.starts_with("lost"))
+        .collect();
+    assert!(
+        lost.is_empty(),
+        "an accurate robot called itself lost: {lost:?}"
+    );
+    // The team formed before the camera went dark, and holds after.
+    assert!(
+        sim.metrics
+            .converged_at(sim.scenario.stop.converged_m, 0.0)
+            .is_some_and(|t| t < dark_at),
+        "the team never formed before 40 s"
+    );
     let worst = worst_error_over_last(&sim, 30.0);
     assert!(
         worst <= sim.scenario.stop.converged_m,

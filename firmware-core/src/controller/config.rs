@@ -193,12 +193,6 @@ pub struct ControllerConfig {
     pub control_period: Duration,
     /// A heartbeat older than this is no longer an obstacle.
     pub heartbeat_max_age: Duration,
-    /// Below this validity q an independent robot counts itself lost (Definition 1: q is how
-    /// much its localization can be trusted): it stops and looks round instead of driving on a
-    /// wrong pose.
-    pub lost_validity: f32,
-    /// Above this q a lost robot is found again (hysteresis over `lost_validity`).
-    pub found_validity: f32,
     /// Seed of the core's PRNG (particles, claim nonce).
     pub seed: u64,
 }
@@ -234,8 +228,6 @@ impl ControllerConfig {
             passage: PassagePolicy::DEFAULT,
             control_period: Duration::from_millis(50),
             heartbeat_max_age: Duration::from_secs(2),
-            lost_validity: 0.15,
-            found_validity: 0.3,
             seed: 1,
         }
     }
@@ -317,14 +309,6 @@ impl ControllerConfig {
             // The owner must be able to stop and broadcast inside its settle time.
             return Err(ConfigError::Field(
                 "control_period (must be positive and at most the slot's settle time)",
-            ));
-        }
-        if !(self.lost_validity >= 0.0
-            && self.lost_validity < self.found_validity
-            && self.found_validity < 1.0)
-        {
-            return Err(ConfigError::Field(
-                "lost_validity / found_validity (0 <= lost < found < 1)",
             ));
         }
         if self.heartbeat_max_age.micros() <= 0 {

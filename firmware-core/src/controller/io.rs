@@ -66,9 +66,9 @@ pub struct StepEvents {
     pub stuck: bool,
     /// An obstacle's limit cycle governs the motion (Section 2.3).
     pub avoiding: bool,
-    /// The filter's validity q has fallen below [`ControllerConfig::lost_validity`](super::ControllerConfig::lost_validity): the robot
-    /// stops, turns in place to look for landmarks and teammates, and broadcasts no pose, until
-    /// q is back above [`ControllerConfig::found_validity`](super::ControllerConfig::found_validity).
+    /// The robot's belief is lost (its sightings disagree with it, or it is spread wider than
+    /// its camera sees; see `controller/lost.rs`): it broadcasts no pose and goes looking toward
+    /// where it last saw a landmark or a teammate, until the belief is found again.
     pub lost: bool,
 }
 

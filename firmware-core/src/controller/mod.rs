@@ -36,7 +36,7 @@ use crate::formation::{Formation, Observation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
 use crate::inplace::init_fields;
 use crate::localization::{ParticleFilter, TeammateBelief, quantize_covariance};
-use crate::motion::BodyController;
+use crate::motion::{BodyController, Demand};
 use crate::rng::Rng;
 use crate::sensors::MarkerKind;
 use crate::time::{Duration, Instant};
@@ -94,6 +94,10 @@ pub struct Controller<const N: usize> {
     external: Pose,
     holding: bool,
     lost: bool,
+    /// Sightings used since the start, for the lost rule's warm-up (see `lost`).
+    sightings_since_start: u32,
+    /// Where the marker of the last sighting used is (see `lost`).
+    last_seen: Option<Vec2>,
     route_speed: f32,
     /// The beams of the step's scan that are teammates (see `mask_teammates`).
     scan_mask: BeamMask,
@@ -174,6 +178,8 @@ impl<const N: usize> Controller<N> {
             external = start.map_or(Pose::default(), |(pose, _, _)| pose);
             holding = false;
             lost = false;
+            sightings_since_start = 0;
+            last_seen = None;
             route_speed = 0.0;
             scan_mask = BeamMask::NONE;
             stats = ControllerStats::default();
@@ -361,9 +367,17 @@ impl<const N: usize> Controller<N> {
             avoiding: false,
             lost: false,
         };
-        events.lost = self.update_lost(validity);
+        events.lost = self.update_lost();
         let demand = if events.lost {
-            self.lost_demand(estimate)
+            match self.lost_goal(estimate) {
+                lost::LostGoal::LookRound(pose) => {
+                    self.holding = true;
+                    Demand::Pose(pose)
+                }
+                lost::LostGoal::GoTo(place) => {
+                    self.demand(now, estimate, Some(place), false, None, None, &mut events)
+                }
+            }
         } else {
             let look = self.look_heading(estimate, &live);
             self.demand(
@@ -544,7 +558,8 @@ impl<const N: usize> Controller<N> {
                 let belief = |id: RobotId| teammates.get(id.index()).and_then(|t| t.belief);
                 match self.filter.update(s, &self.config.map, belief, now) {
                     Ok(_) => {
-                        self.stats.sightings_used = self.stats.sightings_used.saturating_add(1)
+                        self.stats.sightings_used = self.stats.sightings_used.saturating_add(1);
+                        self.remember_seen(s);
                     }
                     Err(_) => {
                         self.stats.sightings_refused =

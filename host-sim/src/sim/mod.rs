@@ -9,6 +9,7 @@
 //! from one seeded stream per robot and purpose, so a run is the same bytes whatever the number
 //! of threads.
 
+pub mod diagnosis;
 pub mod metrics;
 pub mod recording;
 pub mod robot;
@@ -509,7 +510,7 @@ impl Simulation {
                 (e.switched, "formation switch took effect"),
                 (e.passage_ahead, "saw a narrow passage ahead"),
                 (e.passage_cleared, "last through the passage"),
-                (lost, "lost: stops and looks round"),
+                (lost, "lost: goes looking"),
                 (found, "found itself again"),
             ] {
                 if happened {
