@@ -1,7 +1,7 @@
 //! `host-sim`: the hetform firmware in a simulated world.
 
 use clap::{Parser, Subcommand};
-use host_sim::{bench, mrclam, paper, run, sweep};
+use host_sim::{bench, family, mrclam, paper, run, sweep};
 
 #[derive(Debug, Parser)]
 #[command(name = "host-sim", version, about = "hetform's host simulator")]
@@ -19,6 +19,9 @@ enum Command {
     /// Run one scenario over many seeds and parameter values; writes a CSV, a summary and box
     /// plots, and prints a table. `--merge DIR...` joins the folders of a sharded sweep.
     Sweep(sweep::Args),
+    /// Generate a family of random formation scenes and run each; writes a table of what
+    /// converged, collided, got lost or stalled, and why not.
+    Family(family::Args),
     /// How fast the simulator runs the firmware at scale; prints one JSON line.
     Bench(bench::Args),
     /// Replay the localization filter on the UTIAS MRCLAM dataset; prints one JSON line.
@@ -30,6 +33,7 @@ fn main() -> std::process::ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Paper(args) => paper::run(&args),
         Command::Sweep(args) => sweep::run(&args),
+        Command::Family(args) => family::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Mrclam(args) => mrclam::run(&args),
     };

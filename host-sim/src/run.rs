@@ -132,6 +132,13 @@ pub fn summary_rows(sim: &Simulation) -> Vec<(String, String)> {
             },
         ),
         ("collisions".into(), m.collisions.to_string()),
+        (
+            "why not converged".into(),
+            match crate::sim::diagnosis::unconverged_reasons(sim).join("; ") {
+                r if r.is_empty() => "-".into(),
+                r => r,
+            },
+        ),
     ]
 }
 
