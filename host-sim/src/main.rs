@@ -1,6 +1,9 @@
 //! `host-sim`: the hetform firmware in a simulated world.
 
-use clap::{Parser, Subcommand};
+use clap::error::ErrorKind;
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+use host_sim::scenario::check::num;
+use host_sim::scenario::memory;
 use host_sim::{bench, mrclam, paper, run};
 
 #[derive(Debug, Parser)]
@@ -14,6 +17,9 @@ struct Cli {
 enum Command {
     /// Run one scenario file; writes trajectories, metrics and plots.
     Run(run::Args),
+    /// Check one scenario file without running it: every field (with its line), the memory
+    /// estimate, the robots' placement and firmware configuration.
+    Check(run::CheckArgs),
     /// Run every experiment of the paper's Section 4; writes DIR/summary.json and plots.
     Paper(paper::Args),
     /// How fast the simulator runs the firmware at scale; prints one JSON line.
@@ -22,9 +28,101 @@ enum Command {
     Mrclam(mrclam::Args),
 }
 
+/// The checks of flag values that their types cannot make, each naming its flag.
+fn check_flags(command: &Command) -> Result<(), String> {
+    let particles = |p: usize| {
+        if [64, 128, 256, 512].contains(&p) {
+            Ok(())
+        } else {
+            Err(format!(
+                "invalid value '{p}' for '--particles': must be 64, 128, 256 or 512"
+            ))
+        }
+    };
+    match command {
+        Command::Bench(a) => {
+            if !(a.seconds.is_finite()
+                && a.seconds > 0.0
+                && a.seconds <= host_sim::scenario::MAX_TIME_S)
+            {
+                return Err(format!(
+                    "invalid value '{}' for '--seconds': must be a positive number of simulated \
+                     seconds",
+                    num(a.seconds)
+                ));
+            }
+            if a.robots == 0 {
+                return Err("invalid value '0' for '--robots': must be at least 1".into());
+            }
+            particles(a.particles)?;
+            if let Some(n) = a.threads {
+                let cores = std::thread::available_parallelism().map_or(1, usize::from);
+                if !(1..=cores).contains(&n) {
+                    return Err(format!(
+                        "invalid value '{n}' for '--threads': must be from 1 to {cores}, this \
+                         machine's hardware threads (more would only wait for a core)"
+                    ));
+                }
+            }
+            let need = memory::robots_bytes(a.robots as u64, memory::runner_bytes(a.particles));
+            if let Some(free) = memory::available()
+                && need > free
+            {
+                return Err(format!(
+                    "invalid value '{}' for '--robots': the robots would need about {} of \
+                     memory, more than the {} available",
+                    a.robots,
+                    memory::human(need),
+                    memory::human(free)
+                ));
+            }
+        }
+        Command::Mrclam(a) => {
+            particles(a.particles)?;
+            let t = a.teammate_error_time_s;
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(format!(
+                    "invalid value '{}' for '--teammate-error-time-s': must be 0 (off) or a \
+                     positive number of seconds",
+                    num(f64::from(t))
+                ));
+            }
+        }
+        _ => {}
+    }
+    Ok(())
+}
+
 fn main() -> std::process::ExitCode {
-    let result = match Cli::parse().command {
+    // Negative numbers are values, so that `--seconds -1` meets its flag's range check rather
+    // than being taken for an unknown flag.
+    let mut cli = Cli::command();
+    let names: Vec<String> = cli
+        .get_subcommands()
+        .map(|c| c.get_name().to_string())
+        .collect();
+    for name in names {
+        cli = cli.mut_subcommand(name, |c| c.allow_negative_numbers(true));
+    }
+    let matches = cli.clone().get_matches();
+    let command = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c.command,
+        Err(e) => e.format(&mut cli).exit(),
+    };
+    if let Err(message) = check_flags(&command) {
+        // With the subcommand's own usage line.
+        let mut sub = matches
+            .subcommand_name()
+            .and_then(|n| cli.find_subcommand(n).cloned())
+            .map_or(cli, |s| {
+                let name = format!("host-sim {}", s.get_name());
+                s.bin_name(name)
+            });
+        sub.error(ErrorKind::ValueValidation, message).exit();
+    }
+    let result = match command {
         Command::Run(args) => run::run(&args),
+        Command::Check(args) => run::check(&args),
         Command::Paper(args) => paper::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Mrclam(args) => mrclam::run(&args),

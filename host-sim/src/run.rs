@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 use crate::plot;
-use crate::scenario::Scenario;
+use crate::scenario::{Mode, Scenario, memory};
 use crate::sim::Simulation;
 
 /// Arguments of `host-sim run`.
@@ -23,6 +23,34 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Record trajectory rows and the series every S seconds (default: rows every 0.1 s, the
+    /// series every control step); for long runs that would not fit in memory.
+    #[arg(long, value_name = "S", value_parser = output_period)]
+    pub output_period: Option<f64>,
+}
+
+/// `--output-period`: a positive number of seconds.
+fn output_period(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(v) => Err(format!("must be a positive number of seconds, not {v}")),
+        Err(_) => Err(format!(
+            "must be a positive number of seconds, not {text:?}"
+        )),
+    }
+}
+
+/// Arguments of `host-sim check`.
+#[derive(Debug, clap::Args)]
+pub struct CheckArgs {
+    /// The scenario file (TOML).
+    pub scenario: PathBuf,
+    /// Seed to place random starts and goals with (default: the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// As `run --output-period`, for the memory estimate.
+    #[arg(long, value_name = "S", value_parser = output_period)]
+    pub output_period: Option<f64>,
 }
 
 /// A progress bar on stderr for a run of `name`, unless quiet.
@@ -47,8 +75,22 @@ pub fn progress_bar(name: &str, quiet: bool) -> indicatif::ProgressBar {
 /// # Errors
 /// The scenario cannot be set up.
 pub fn simulate(scenario: Scenario, seed: u64, quiet: bool) -> anyhow::Result<Simulation> {
+    simulate_every(scenario, seed, quiet, None)
+}
+
+/// As [`simulate`], recording every `period_s` seconds (see `Metrics::period_s`).
+///
+/// # Errors
+/// The scenario cannot be set up.
+pub fn simulate_every(
+    scenario: Scenario,
+    seed: u64,
+    quiet: bool,
+    period_s: Option<f64>,
+) -> anyhow::Result<Simulation> {
     let bar = progress_bar(&scenario.name, quiet);
     let mut sim = Simulation::new(scenario, seed)?;
+    sim.metrics.period_s = period_s;
     sim.run(|f| bar.set_position((f * 1000.0) as u64));
     bar.finish_and_clear();
     Ok(sim)
@@ -78,54 +120,119 @@ pub fn write_outputs(sim: &Simulation, dir: &Path) -> anyhow::Result<()> {
         )?;
     }
     csv.flush()?;
-    let metrics = serde_json::to_string_pretty(&sim.metrics)?;
-    std::fs::write(dir.join("metrics.json"), metrics + "\n")?;
+    // Streamed, not built in memory: a long run's series is large.
+    let mut json = std::io::BufWriter::new(std::fs::File::create(dir.join("metrics.json"))?);
+    serde_json::to_writer_pretty(&mut json, &sim.metrics)?;
+    writeln!(json)?;
+    json.flush()?;
     plot::trajectories(sim, &dir.join("trajectories.svg"))?;
-    plot::formation_error(sim, &dir.join("formation_error.svg"))?;
+    match sim.scenario.mode {
+        Mode::Formation => plot::formation_error(sim, &dir.join("formation_error.svg"))?,
+        Mode::Goals => goal_distance_plot(sim, &dir.join("goal_distance.svg"))?,
+    }
     Ok(())
 }
 
-/// The summary of a run as rows of (quantity, value).
+/// Each robot's distance to its goal over time, summarised as the median and the farthest
+/// robot (a goals-mode run has no formation error to plot).
+fn goal_distance_plot(sim: &Simulation, path: &Path) -> anyhow::Result<()> {
+    let goals = sim.goals();
+    let mut median = Vec::new();
+    let mut worst = Vec::new();
+    let mut at = 0;
+    let rows = &sim.metrics.trajectories;
+    while at < rows.len() {
+        let t = rows[at].t;
+        let mut d: Vec<f64> = rows[at..]
+            .iter()
+            .take_while(|r| r.t == t)
+            .filter_map(|r| {
+                let g = goals.get(r.robot).copied().flatten()?;
+                Some((r.truth.0 - g.x).hypot(r.truth.1 - g.y))
+            })
+            .collect();
+        at += rows[at..].iter().take_while(|r| r.t == t).count();
+        if d.is_empty() {
+            continue;
+        }
+        d.sort_by(f64::total_cmp);
+        median.push((t, d[d.len() / 2]));
+        worst.push((t, d[d.len() - 1]));
+    }
+    plot::lines(
+        path,
+        &format!("{}: distance to goal", sim.scenario.name),
+        "time (s)",
+        "distance (m)",
+        &[("median robot", median), ("farthest robot", worst)],
+    )
+}
+
+/// The summary of a run as rows of (quantity, value): formation rows in formation mode, goal
+/// rows in goals mode.
 pub fn summary_rows(sim: &Simulation) -> Vec<(String, String)> {
     let m = &sim.metrics;
     let last = m.series.last();
     let fmt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3}"));
-    let threshold = sim.scenario.stop.converged_m;
-    let from = m.formations.last().map_or(0.0, |f| f.0);
-    vec![
+    let mut rows: Vec<(String, String)> = vec![
         ("simulated time".into(), format!("{:.1} s", m.duration_s)),
         ("robots".into(), sim.robots.len().to_string()),
-        (
-            "formation sequence".into(),
-            m.formations
+    ];
+    match sim.scenario.mode {
+        Mode::Formation => {
+            let threshold = sim.scenario.stop.converged_m;
+            let from = m.formations.last().map_or(0.0, |f| f.0);
+            rows.extend([
+                (
+                    "formation sequence".into(),
+                    m.formations
+                        .iter()
+                        .map(|(t, s)| format!("{s:?}@{t:.0}s"))
+                        .collect::<Vec<_>>()
+                        .join(" → "),
+                ),
+                (
+                    "converged (last formation)".into(),
+                    m.converged_at(threshold, from)
+                        .map_or("no".into(), |t| format!("at {t:.1} s")),
+                ),
+                (
+                    "formation error x̄ (m)".into(),
+                    fmt(last.and_then(|s| s.error_bar)),
+                ),
+                (
+                    "formation error, true (m)".into(),
+                    fmt(last.and_then(|s| s.error_true)),
+                ),
+                (
+                    "reached the goal".into(),
+                    if last.is_some_and(|s| s.at_goal) {
+                        "yes".into()
+                    } else {
+                        "no".into()
+                    },
+                ),
+            ]);
+        }
+        Mode::Goals => {
+            let tolerance = sim.scenario.stop.goal_m;
+            let at_goal = sim
+                .robots
                 .iter()
-                .map(|(t, s)| format!("{s:?}@{t:.0}s"))
-                .collect::<Vec<_>>()
-                .join(" → "),
-        ),
-        (
-            "converged (last formation)".into(),
-            m.converged_at(threshold, from)
-                .map_or("no".into(), |t| format!("at {t:.1} s")),
-        ),
-        (
-            "formation error x̄ (m)".into(),
-            fmt(last.and_then(|s| s.error_bar)),
-        ),
-        (
-            "formation error, true (m)".into(),
-            fmt(last.and_then(|s| s.error_true)),
-        ),
-        (
-            "reached the goal".into(),
-            if last.is_some_and(|s| s.at_goal) {
-                "yes".into()
-            } else {
-                "no".into()
-            },
-        ),
-        ("collisions".into(), m.collisions.to_string()),
-    ]
+                .zip(sim.goals())
+                .filter(|(r, g)| {
+                    let p = sim.world.bodies[r.index].position;
+                    g.is_some_and(|g| (p.x - g.x).hypot(p.y - g.y) < tolerance)
+                })
+                .count();
+            rows.push((
+                format!("at their goals (within {tolerance} m)"),
+                format!("{at_goal} of {}", sim.robots.len()),
+            ));
+        }
+    }
+    rows.push(("collisions".into(), m.collisions.to_string()));
+    rows
 }
 
 /// Prints a two-column table.
@@ -137,23 +244,60 @@ pub fn print_table(title: &str, rows: &[(String, String)]) {
     }
 }
 
+/// Refuses, before it starts, a run of `scenario` recording every `period_s` that would not fit
+/// in memory; returns the estimate.
+///
+/// # Errors
+/// The estimate exceeds what this process may allocate (with a way out in the message).
+pub fn check_memory(
+    scenario: &Scenario,
+    period_s: Option<f64>,
+) -> anyhow::Result<memory::Estimate> {
+    memory::check(scenario, period_s, memory::available(), "--output-period")
+        .map_err(|e| scenario.error(e))
+}
+
 /// `host-sim run`.
 ///
 /// # Errors
-/// A bad scenario file, or outputs that cannot be written.
+/// A bad scenario file, a run that would not fit in memory, or outputs that cannot be written.
 pub fn run(args: &Args) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.scenario)?;
+    check_memory(&scenario, args.output_period)?;
     let seed = args.seed.unwrap_or(scenario.seed);
     let dir = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
     let name = scenario.name.clone();
-    let sim = simulate(scenario, seed, args.quiet)?;
+    let sim = simulate_every(scenario, seed, args.quiet, args.output_period)?;
     write_outputs(&sim, &dir)?;
     print_table(
         &format!("{name} (seed {seed}) → {}", dir.display()),
         &summary_rows(&sim),
+    );
+    Ok(())
+}
+
+/// `host-sim check`: validates a scenario (every field, the memory estimate, and the robots'
+/// placement and firmware configuration) without running it.
+///
+/// # Errors
+/// The first thing that would stop `host-sim run` before it starts.
+pub fn check(args: &CheckArgs) -> anyhow::Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let estimate = check_memory(&scenario, args.output_period)?;
+    let seed = args.seed.unwrap_or(scenario.seed);
+    let (name, duration) = (scenario.name.clone(), scenario.duration_s);
+    let sim = Simulation::new(scenario, seed)?;
+    let teams = sim.teams().iter().copied().max().map_or(0, |t| t + 1);
+    println!(
+        "{}: ok ({name}: {} robots in {teams} team{}, {} s; about {} in memory)",
+        args.scenario.display(),
+        sim.robots.len(),
+        if teams == 1 { "" } else { "s" },
+        crate::scenario::check::num(duration),
+        memory::human(estimate.total())
     );
     Ok(())
 }

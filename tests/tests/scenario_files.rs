@@ -181,28 +181,32 @@ fn placements_that_cannot_stand_are_refused_naming_the_field() {
     refused(
         "{ grid = { origin = [0.0, 0.0], columns = 3, spacing = 0.3 } }",
         "{ offset = [5.0, 0.0] }",
-        &["robots[0]", "placement", "overlaps"],
+        &["robots[0].placement", "line 10", "overlaps"],
     );
     refused(
         "{ line = { from = [1.0, 1.0], to = [1.0, 1.0] } }",
         "{ offset = [5.0, 0.0] }",
-        &["robots[0]", "placement.line", "zero length"],
+        &["robots[0].placement.line.to", "line 10", "zero length"],
     );
     refused(
         "{ circle = { centre = [0.0, 0.0], radius = -1.0 } }",
         "\"antipodal\"",
-        &["robots[0]", "placement.circle.radius"],
+        &["robots[0].placement.circle.radius", "line 10"],
     );
     refused(
         "{ random = { x = [0.0, 1.0], y = [0.0, 1.0], min_spacing = 0.8 } }",
         "{ offset = [5.0, 0.0] }",
-        &["robots[0]", "placement.random", "cannot fit"],
+        &[
+            "robots[0].placement.random.min_spacing",
+            "line 10",
+            "cannot fit",
+        ],
     );
     // Goals on one spot overlap.
     refused(
         "{ grid = { origin = [0.0, 0.0], columns = 3, spacing = 1.0 } }",
         "{ random = { x = [0.0, 0.1], y = [0.0, 0.1], min_spacing = 0.0 } }",
-        &["robots[0]", "goals"],
+        &["robots[0].goals", "line 11"],
     );
 }
 
@@ -221,7 +225,87 @@ goals = "antipodal"
 "#;
     let e = format!("{:#}", Scenario::parse(text).unwrap_err());
     assert!(
-        e.contains("robots[0] (P).goals") && e.contains("placement"),
+        e.contains("robots[0].goals") && e.contains("line 10"),
+        "{e}"
+    );
+}
+
+const CUSTOM_FIRST: &str = r#"
+name = "custom_first"
+seed = 3
+duration_s = 90
+[protocol]
+epsilon = 0.3
+[[robots]]
+name = "R"
+count = 4
+role = "independent"
+body = "pioneer"
+placement = { grid = { origin = [-1.5, -1.5], columns = 2, spacing = 3.0 } }
+localization = { tracker = {} }
+[[formations]]
+shape = "custom"
+offsets = [[0.0, 1.2], [-1.0, -0.6], [1.0, -0.6], [0.0, 0.0]]
+[stop]
+on_converged = true
+converged_m = 0.1
+"#;
+
+/// A custom formation first in the sequence is the one the team takes (it used to be dropped
+/// at boot: the firmware's start took a generated shape only, and the refusal went unseen).
+#[test]
+fn a_custom_formation_first_in_the_sequence_is_taken() {
+    let scenario = Scenario::parse(CUSTOM_FIRST).unwrap();
+    let mut sim = Simulation::new(scenario, 3).unwrap();
+    sim.run(|_| {});
+    let m = &sim.metrics;
+    assert!(
+        !m.events.iter().any(|e| e.2.contains("refused")),
+        "{:?}",
+        m.events
+    );
+    // Every robot had a target from its first second on.
+    for r in &sim.robots {
+        let targeted = m
+            .trajectories
+            .iter()
+            .filter(|row| row.robot == r.index && row.t >= 1.0)
+            .all(|row| row.target.is_some());
+        assert!(targeted, "{} has no target", r.name);
+    }
+    // The team stands in the custom shape: the leader holds it, and the true positions agree
+    // on the formation's centre.
+    let shape = host_sim::with_runner!(&sim.robots[0].runner, r =>
+        r.controller.protocol().formation().map(|(f, _)| f.shape()));
+    assert_eq!(shape, Some(host_sim::scenario::Shape::Custom));
+    let last = m.series.last().unwrap();
+    let converged = m.converged_at(0.1, 0.0);
+    println!(
+        "custom first: converged at {converged:?} s, final x̄ error {:?} m, true {:?} m",
+        last.error_bar, last.error_true
+    );
+    assert!(converged.is_some(), "never converged");
+    assert!(
+        last.error_true.is_some_and(|e| e < 0.15),
+        "{:?}",
+        last.error_true
+    );
+}
+
+#[test]
+fn a_custom_formation_needs_one_offset_a_robot_and_only_custom_takes_offsets() {
+    let fewer = CUSTOM_FIRST.replace(", [0.0, 0.0]]", "]");
+    let e = format!("{:#}", Scenario::parse(&fewer).unwrap_err());
+    assert!(
+        e.contains("formations[0].offsets")
+            && e.contains("line 16")
+            && e.contains("3 offsets for team 0 of 4 robots"),
+        "{e}"
+    );
+    let generated = CUSTOM_FIRST.replace("shape = \"custom\"", "shape = \"diamond\"");
+    let e = format!("{:#}", Scenario::parse(&generated).unwrap_err());
+    assert!(
+        e.contains("formations[0].offsets") && e.contains("only a custom formation"),
         "{e}"
     );
 }

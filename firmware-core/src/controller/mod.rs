@@ -231,8 +231,22 @@ impl<const N: usize> Controller<N> {
     ) -> Result<(), ConfigError> {
         let formation =
             Formation::new(shape, members, scale).map_err(|_| ConfigError::Field("formation"))?;
+        self.start_in(&formation, heading, epsilon)
+    }
+
+    /// Starts the team in `formation`, any shape, [`Shape::Custom`] offsets included (every
+    /// robot at boot, so no command needs to travel).
+    ///
+    /// # Errors
+    /// ε is outside (0, 2), or the formation cannot be taken.
+    pub fn start_in(
+        &mut self,
+        formation: &Formation,
+        heading: f32,
+        epsilon: f32,
+    ) -> Result<(), ConfigError> {
         self.protocol
-            .start_in(&formation, heading, epsilon)
+            .start_in(formation, heading, epsilon)
             .map_err(|_| ConfigError::Field("formation"))?;
         self.task = Task::Formation;
         Ok(())

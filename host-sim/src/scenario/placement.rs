@@ -7,6 +7,7 @@ use std::f64::consts::{PI, TAU};
 
 use serde::{Deserialize, Serialize};
 
+use super::validate::COORD_MAX_M;
 use super::{FieldError, RobotSpec};
 use crate::world::geometry::{Obstacle, P2};
 use crate::world::noise::Noise;
@@ -413,6 +414,15 @@ impl<'a> Placer<'a> {
         } else {
             (&self.starts, "start")
         };
+        if !(p.x.abs() <= COORD_MAX_M && p.y.abs() <= COORD_MAX_M) {
+            return Err(FieldError::new(
+                at,
+                format!(
+                    "the {what} of {name} at ({:.3}, {:.3}) lies outside the radio's coordinate                      range, ±{COORD_MAX_M} m",
+                    p.x, p.y
+                ),
+            ));
+        }
         if let Some(j) = layer.conflict(p, radius + self.largest_radius, |d, r| d < r + radius) {
             let (q, _, other) = &layer.bodies[j];
             return Err(FieldError::new(
@@ -447,119 +457,5 @@ impl<'a> Placer<'a> {
             ));
         }
         Ok(())
-    }
-}
-
-fn finite(what: &str, v: &[f64]) -> Result<(), String> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(format!(".{what}: must be finite numbers, not {v:?}"))
-    }
-}
-
-fn check_area(a: &RandomArea, count: usize, what: &str) -> Result<(), String> {
-    finite("x", &a.x)?;
-    finite("y", &a.y)?;
-    finite("min_spacing", &[a.min_spacing])?;
-    if a.x[0] >= a.x[1] || a.y[0] >= a.y[1] {
-        return Err(format!(
-            ": x and y must each be [lo, hi] with lo < hi, not x = {:?}, y = {:?}",
-            a.x, a.y
-        ));
-    }
-    if a.min_spacing < 0.0 {
-        return Err(format!(
-            ".min_spacing: must be 0 or more metres, not {}",
-            a.min_spacing
-        ));
-    }
-    if let Some(cap) = a.capacity(a.min_spacing)
-        && count as f64 > cap
-    {
-        return Err(format!(
-            ": {count} {what} at least {} m apart cannot fit in {} m × {} m (at most {} would, \
-             packed hexagonally)",
-            a.min_spacing,
-            a.x[1] - a.x[0],
-            a.y[1] - a.y[0],
-            cap.floor()
-        ));
-    }
-    Ok(())
-}
-
-/// The checks of a placement of `count` robots that need nothing else of the scenario; the
-/// error is a field path below `placement` and a message.
-///
-/// # Errors
-/// A non-finite number, an empty or inverted range, a spacing or radius that is not positive.
-pub fn check(p: &Placement, count: usize) -> Result<(), String> {
-    match *p {
-        Placement::Circle {
-            centre,
-            radius,
-            phase_deg,
-        } => {
-            finite("circle.centre", &centre)?;
-            finite("circle.phase_deg", &[phase_deg])?;
-            if !(radius > 0.0 && radius.is_finite()) {
-                return Err(format!(
-                    ".circle.radius: must be a positive number of metres, not {radius}"
-                ));
-            }
-        }
-        Placement::Grid {
-            origin,
-            columns,
-            spacing,
-            theta_deg,
-        } => {
-            finite("grid.origin", &origin)?;
-            finite("grid.theta_deg", &[theta_deg])?;
-            if columns == 0 {
-                return Err(".grid.columns: must be at least 1".into());
-            }
-            if !(spacing > 0.0 && spacing.is_finite()) {
-                return Err(format!(
-                    ".grid.spacing: must be a positive number of metres, not {spacing}"
-                ));
-            }
-        }
-        Placement::Line {
-            from,
-            to,
-            theta_deg,
-        } => {
-            finite("line.from", &from)?;
-            finite("line.to", &to)?;
-            finite("line.theta_deg", &[theta_deg])?;
-            if count > 1 && from == to {
-                return Err(format!(
-                    ".line: {count} robots cannot stand on a line of zero length"
-                ));
-            }
-        }
-        Placement::Random(a) => {
-            check_area(&a, count, "robots").map_err(|e| format!(".random{e}"))?
-        }
-    }
-    Ok(())
-}
-
-/// The checks of `goals` for `count` robots, placed by a `placement` or not.
-///
-/// # Errors
-/// Antipodal goals without a placement, or a bad offset or area.
-pub fn check_goals(g: &Goals, placed: bool, count: usize) -> Result<(), String> {
-    match *g {
-        Goals::Antipodal if !placed => Err(
-            ": antipodal goals reflect the starts through the `placement`'s centre: give a \
-             `placement`"
-                .into(),
-        ),
-        Goals::Antipodal => Ok(()),
-        Goals::Offset(o) => finite("offset", &o),
-        Goals::Random(a) => check_area(&a, count, "goals").map_err(|e| format!(".random{e}")),
     }
 }

@@ -5,6 +5,7 @@ use serde::Serialize;
 
 use super::{Simulation, factor};
 use crate::scenario::Mode;
+use crate::scenario::memory::TRAJECTORY_PERIOD_S;
 use crate::with_runner;
 use firmware_core::geometry::Vec2;
 use protocol::Shape;
@@ -200,7 +201,17 @@ pub struct Metrics {
     pub duration_s: f64,
     /// Collisions counted by the world.
     pub collisions: u64,
+    /// Record trajectory rows and series samples every this many seconds (None: rows every
+    /// [`TRAJECTORY_PERIOD_S`], a sample every control step); the last sample is always the
+    /// latest.
+    #[serde(skip)]
+    pub period_s: Option<f64>,
     last_trajectory_t: Option<f64>,
+    #[serde(skip)]
+    last_series_t: Option<f64>,
+    /// The last sample of the series is the latest, not a due one.
+    #[serde(skip)]
+    tail_is_latest: bool,
 }
 
 impl Metrics {
@@ -214,20 +225,40 @@ impl Metrics {
         self.formations.push((t, shape));
     }
 
-    /// Keeps a sample (its poses as trajectory rows every 0.1 s, if recording).
+    /// Keeps a sample (its poses as trajectory rows every 0.1 s or every `period_s`, if
+    /// recording).
     pub fn push(&mut self, mut sample: Sample, record: bool) {
+        let rows_every = self.period_s.unwrap_or(TRAJECTORY_PERIOD_S);
         let due = self
             .last_trajectory_t
-            .is_none_or(|last| sample.t - last >= 0.1 - 1e-9);
+            .is_none_or(|last| sample.t - last >= rows_every - 1e-9);
         if record && due {
             self.last_trajectory_t = Some(sample.t);
             self.trajectories.extend_from_slice(&sample.poses);
         }
-        sample.poses.clear();
-        if record || self.series.is_empty() {
-            self.series.push(sample);
-        } else if let Some(last) = self.series.last_mut() {
-            *last = sample;
+        // Dropped, not cleared: a kept sample must not hold a row buffer's capacity.
+        sample.poses = Vec::new();
+        match (record, self.period_s) {
+            (true, None) => self.series.push(sample),
+            (true, Some(every)) => {
+                let due = self
+                    .last_series_t
+                    .is_none_or(|last| sample.t - last >= every - 1e-9);
+                if self.tail_is_latest {
+                    self.series.pop();
+                }
+                if due {
+                    self.last_series_t = Some(sample.t);
+                }
+                self.tail_is_latest = !due;
+                self.series.push(sample);
+            }
+            (false, _) if self.series.is_empty() => self.series.push(sample),
+            (false, _) => {
+                if let Some(last) = self.series.last_mut() {
+                    *last = sample;
+                }
+            }
         }
     }
 

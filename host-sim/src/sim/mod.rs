@@ -172,8 +172,9 @@ impl Simulation {
                 } else {
                     spec.name.clone()
                 };
-                let placed =
-                    placer.place(entry, spec, k, &name, body_spec.radius, &mut place_noise)?;
+                let placed = placer
+                    .place(entry, spec, k, &name, body_spec.radius, &mut place_noise)
+                    .map_err(|e| scenario.error(e))?;
                 let (position, theta) = (placed.position, placed.theta);
                 goals.push(placed.goal);
                 bodies.push(Body::new(body_spec, position, theta));
@@ -601,30 +602,54 @@ impl Simulation {
                 Formation::new(shape, members, step.scale as f32)
             }
         };
+        // Scenario validation makes sure every team can take every formation of the sequence;
+        // should the firmware still refuse, the refusal is an event of the run, not a silence.
+        let mut refused = Vec::new();
         if next == 0 {
-            let members: Vec<usize> = (0..team_count).map(members_of).collect();
+            // Every robot starts in the first formation at boot, custom offsets included.
+            let formations: Vec<_> = (0..team_count)
+                .map(|t| formation_for(members_of(t)))
+                .collect();
             for robot in &mut self.robots {
                 let alive = self.world.bodies[robot.index].alive;
                 let speed = robot.route_speed as f32;
                 let waypoints = &self.waypoints;
-                let n = members[robot.team];
-                with_runner!(&mut robot.runner, r => {
-                    if alive {
-                        let _ = r.controller.start_formation(shape, n, step.scale as f32, heading, eps);
-                        if !waypoints.is_empty() {
-                            let _ = r.controller.start_route(waypoints, speed);
+                let started = match &formations[robot.team] {
+                    Ok(f) if alive => with_runner!(&mut robot.runner, r => {
+                        let started = r.controller.start_in(f, heading, eps);
+                        if started.is_ok() && !waypoints.is_empty() {
+                            r.controller.start_route(waypoints, speed)
+                        } else {
+                            started
                         }
-                    }
-                });
+                    })
+                    .map_err(|e| e.to_string()),
+                    Ok(_) => Ok(()),
+                    Err(e) => Err(e.to_string()),
+                };
+                if let Err(e) = started {
+                    refused.push((robot.name.clone(), e));
+                }
             }
         } else {
             for team in 0..team_count {
-                let (Some(l), Ok(f)) = (self.leader_of(team), formation_for(members_of(team)))
-                else {
+                let Some(l) = self.leader_of(team) else {
                     continue;
                 };
-                with_runner!(&mut self.robots[l].runner, r => { let _ = r.controller.command_formation(now, &f, heading, eps); });
+                let commanded = formation_for(members_of(team))
+                    .map_err(|e| e.to_string())
+                    .and_then(|f| {
+                        with_runner!(&mut self.robots[l].runner, r => r.controller.command_formation(now, &f, heading, eps))
+                            .map_err(|e| e.to_string())
+                    });
+                if let Err(e) = commanded {
+                    refused.push((self.robots[l].name.clone(), e));
+                }
             }
+        }
+        for (who, e) in refused {
+            self.metrics
+                .event(t, &who, &format!("the firmware refused {shape:?}: {e}"));
         }
         self.phase = Phase::Step(next);
         self.converged_since = None;

@@ -22,7 +22,7 @@ use crate::world::sensors::{CameraSpec, LaserSpec, OdometrySpec};
 /// The team key of every simulated team (teams are told apart by their radio channel).
 pub const SIM_KEY: TeamKey = TeamKey(*b"host-sim team k.");
 
-type PortRunner<const N: usize> =
+pub type PortRunner<const N: usize> =
     Runner<RadioPort, OdometerPort, CameraPort, RangePort, DrivePort, N>;
 
 /// The firmware with its particle count (a const generic), whichever the scenario chose.
