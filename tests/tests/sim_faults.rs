@@ -1,10 +1,14 @@
 //! The fault suite of the simulator: every scenario in `scenarios/faults/` runs the real firmware
-//! and asserts its outcome. Nobody collides in any of them.
+//! and asserts its outcome. Nobody collides in any of them. Each test asserts that the team
+//! first formed before its fault, and judges a window of the run sample by sample, every
+//! sample with a formation error over the robots it names: a team that never forms, or a
+//! window without samples, fails.
 
 use std::path::PathBuf;
 
 use host_sim::scenario::Scenario;
 use host_sim::sim::Simulation;
+use host_sim::sim::metrics::Sample;
 
 fn run(name: &str) -> Simulation {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -17,15 +21,72 @@ fn run(name: &str) -> Simulation {
     sim
 }
 
-/// The largest disagreement on the formation's centre (x̄ - f) over the last `secs` seconds.
-fn worst_error_over_last(sim: &Simulation, secs: f64) -> f64 {
-    let end = sim.metrics.duration_s;
-    sim.metrics
+/// What a window of the run's series shows: the worst disagreement on the formation's centre
+/// (x̄ - f, or from true positions), over how many samples, with at least how many robots
+/// placed in each.
+#[derive(Debug)]
+struct Judged {
+    worst: f64,
+    samples: usize,
+    fewest_placed: usize,
+}
+
+/// The series from `from` s to the end, judged with `error` (x̄ or true). Every sample of the
+/// window must carry a formation error: a window where the team has no formation is not a
+/// window of small errors.
+fn judge(sim: &Simulation, from: f64, error: impl Fn(&Sample) -> Option<f64>) -> Judged {
+    let window: Vec<&Sample> = sim.metrics.series.iter().filter(|s| s.t >= from).collect();
+    let mut worst: f64 = 0.0;
+    for s in &window {
+        let e = error(s).unwrap_or_else(|| panic!("no formation error at {:.2} s", s.t));
+        worst = worst.max(e);
+    }
+    Judged {
+        worst,
+        samples: window.len(),
+        fewest_placed: window.iter().map(|s| s.placed).min().unwrap_or(0),
+    }
+}
+
+/// The last `secs` seconds, x̄ sense, asserting the window holds every control step and that
+/// each sample measured `robots` robots.
+fn judge_last(sim: &Simulation, secs: f64, robots: usize) -> Judged {
+    let j = judge(sim, sim.metrics.duration_s - secs, |s| s.error_bar);
+    assert_window(sim, &j, secs, robots);
+    j
+}
+
+fn assert_window(sim: &Simulation, j: &Judged, secs: f64, robots: usize) {
+    let expected = (secs * sim.scenario.control_hz) as usize;
+    assert!(
+        j.samples + 1 >= expected,
+        "judged {} samples, expected {expected} over {secs} s",
+        j.samples
+    );
+    assert_eq!(
+        j.fewest_placed, robots,
+        "a sample measured {} robots, not {robots}",
+        j.fewest_placed
+    );
+}
+
+/// When the whole team (`robots` robots) first stood in formation (x̄ disagreement within the
+/// scenario's converged_m), which must be before `fault_s`: a fault test shows the team
+/// recovering what it had.
+fn formed_before(sim: &Simulation, fault_s: f64, robots: usize) -> f64 {
+    let threshold = sim.scenario.stop.converged_m;
+    let t = sim
+        .metrics
         .series
         .iter()
-        .filter(|s| s.t >= end - secs)
-        .filter_map(|s| s.error_bar)
-        .fold(0.0, f64::max)
+        .find(|s| s.placed == robots && s.error_bar.is_some_and(|e| e <= threshold))
+        .map(|s| s.t)
+        .unwrap_or_else(|| panic!("the team of {robots} never formed (within {threshold} m)"));
+    assert!(
+        t < fault_s,
+        "the team formed only at {t:.1} s, after the fault at {fault_s} s"
+    );
+    t
 }
 
 #[test]
@@ -33,11 +94,17 @@ fn survivors_converge_when_a_robot_dies() {
     let sim = run("robot_dies");
     let dead = sim.robots.iter().position(|r| r.name == "R3").unwrap();
     assert!(!sim.world.bodies[dead].alive);
-    let worst = worst_error_over_last(&sim, 30.0);
-    println!("robot_dies: worst x̄ disagreement of the survivors over the last 30 s: {worst:.3} m");
+    let formed = formed_before(&sim, 25.0, 6);
+    let j = judge_last(&sim, 30.0, 5);
+    println!(
+        "robot_dies: formed at {formed:.1} s; worst x̄ disagreement of the 5 survivors over the \
+         last 30 s: {:.3} m ({} samples)",
+        j.worst, j.samples
+    );
     assert!(
-        worst <= sim.scenario.stop.converged_m,
-        "survivors disagree by {worst} m"
+        j.worst <= sim.scenario.stop.converged_m,
+        "survivors disagree by {} m",
+        j.worst
     );
     // The dead robot was dropped from every survivor's schedule.
     for r in sim.robots.iter().filter(|r| r.index != dead) {
@@ -50,14 +117,18 @@ fn survivors_converge_when_a_robot_dies() {
 #[test]
 fn the_team_holds_its_formation_through_30_percent_loss() {
     let sim = run("loss30");
-    let worst = worst_error_over_last(&sim, 60.0);
+    let formed = formed_before(&sim, 90.0, 6);
+    let j = judge_last(&sim, 60.0, 6);
+    let worst = j.worst;
     let accepted: u64 = sim
         .robots
         .iter()
         .map(|r| host_sim::with_runner!(&r.runner, x => x.controller.rx_stats().accepted as u64))
         .sum();
     println!(
-        "loss30: worst x̄ disagreement over the last 60 s: {worst:.3} m ({accepted} frames accepted)"
+        "loss30: formed at {formed:.1} s; worst x̄ disagreement over the last 60 s: {worst:.3} m \
+         ({} samples; {accepted} frames accepted)",
+        j.samples
     );
     assert!(
         worst <= sim.scenario.stop.converged_m,
@@ -78,17 +149,29 @@ fn a_kidnapped_robot_recovers_and_the_team_re_forms() {
         .filter(|row| row.robot == r2 && row.t >= 60.0)
         .map(|row| (row.truth.0 - row.estimate.0).hypot(row.truth.1 - row.estimate.1))
         .fold(0.0, f64::max);
-    println!("kidnap: R2's worst position error from 60 s on: {bad_after:.3} m");
-    assert!(bad_after < 0.3, "R2 did not recover: error {bad_after} m");
-    let worst = sim
+    let rows_after = sim
         .metrics
-        .series
+        .trajectories
         .iter()
-        .rev()
-        .take(200)
-        .filter_map(|s| s.error_true)
-        .fold(0.0, f64::max);
-    assert!(worst < 0.5, "the team did not re-form: {worst} m");
+        .filter(|row| row.robot == r2 && row.t >= 60.0)
+        .count();
+    assert!(
+        rows_after > 100,
+        "only {rows_after} rows of R2 from 60 s on"
+    );
+    println!(
+        "kidnap: R2's worst position error from 60 s on: {bad_after:.3} m ({rows_after} rows)"
+    );
+    assert!(bad_after < 0.3, "R2 did not recover: error {bad_after} m");
+    let formed = formed_before(&sim, 40.0, 4);
+    let j = judge(&sim, sim.metrics.duration_s - 10.0, |s| s.error_true);
+    assert_window(&sim, &j, 10.0, 4);
+    println!(
+        "kidnap: formed at {formed:.1} s; worst true-position disagreement over the last 10 s: \
+         {:.3} m ({} samples)",
+        j.worst, j.samples
+    );
+    assert!(j.worst < 0.5, "the team did not re-form: {} m", j.worst);
     assert_eq!(sim.metrics.collisions, 0);
 }
 
@@ -124,15 +207,27 @@ fn a_robot_whose_camera_goes_dark_stops_and_the_team_holds() {
         .filter(|t| t.robot == index && t.t >= lost_at + 2.0)
         .map(|t| (t.truth.0, t.truth.1))
         .collect();
+    assert!(
+        path.len() > 100,
+        "only {} rows of R2 after it was lost",
+        path.len()
+    );
     let moved = path
         .iter()
         .map(|p| (p.0 - path[0].0).hypot(p.1 - path[0].1))
         .fold(0.0, f64::max);
     assert!(moved < 0.05, "R2 drove {moved} m while lost");
-    let worst = worst_error_over_last(&sim, 30.0);
+    let formed = formed_before(&sim, 40.0, 4);
+    let j = judge_last(&sim, 30.0, 3);
+    println!(
+        "camera_dark: formed at {formed:.1} s; worst x̄ disagreement of the other 3 over the last \
+         30 s: {:.3} m ({} samples)",
+        j.worst, j.samples
+    );
     assert!(
-        worst <= sim.scenario.stop.converged_m,
-        "the team lost its formation: {worst} m"
+        j.worst <= sim.scenario.stop.converged_m,
+        "the team lost its formation: {} m",
+        j.worst
     );
     assert_eq!(sim.metrics.collisions, 0);
 }

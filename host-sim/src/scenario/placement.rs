@@ -418,7 +418,8 @@ impl<'a> Placer<'a> {
             return Err(FieldError::new(
                 at,
                 format!(
-                    "the {what} of {name} at ({:.3}, {:.3}) lies outside the radio's coordinate                      range, ±{COORD_MAX_M} m",
+                    "the {what} of {name} at ({:.3}, {:.3}) lies outside the radio's coordinate \
+                     range, ±{COORD_MAX_M} m",
                     p.x, p.y
                 ),
             ));

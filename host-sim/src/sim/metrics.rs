@@ -41,6 +41,9 @@ pub struct Sample {
     pub error_true: Option<f64>,
     /// The paper's performance function F for a four-robot diamond, degrees.
     pub f_deg: Option<f64>,
+    /// How many robots of team 0 had a place in the formation (the errors are over them).
+    #[serde(skip)]
+    pub placed: usize,
     /// The team has reached its last waypoint (or every robot its goal).
     #[serde(skip)]
     pub at_goal: bool,
@@ -179,6 +182,7 @@ impl Sample {
             error_bar: formation.as_ref().map(|_| spread(&z_bar)),
             error_true: formation.as_ref().map(|_| spread(&z_true)),
             f_deg,
+            placed: z_bar.len(),
             at_goal,
             poses,
         }
