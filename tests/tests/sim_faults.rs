@@ -70,6 +70,16 @@ fn assert_window(sim: &Simulation, j: &Judged, secs: f64, robots: usize) {
     );
 }
 
+/// When the scenario's first fault strikes, seconds.
+fn first_fault_s(sim: &Simulation) -> f64 {
+    sim.scenario
+        .faults
+        .iter()
+        .map(|f| f.at_s)
+        .min_by(f64::total_cmp)
+        .expect("a fault scenario has a fault")
+}
+
 /// When the whole team (`robots` robots) first stood in formation (x̄ disagreement within the
 /// scenario's converged_m), which must be before `fault_s`: a fault test shows the team
 /// recovering what it had.
@@ -94,7 +104,7 @@ fn survivors_converge_when_a_robot_dies() {
     let sim = run("robot_dies");
     let dead = sim.robots.iter().position(|r| r.name == "R3").unwrap();
     assert!(!sim.world.bodies[dead].alive);
-    let formed = formed_before(&sim, 25.0, 6);
+    let formed = formed_before(&sim, first_fault_s(&sim), 6);
     let j = judge_last(&sim, 30.0, 5);
     println!(
         "robot_dies: formed at {formed:.1} s; worst x̄ disagreement of the 5 survivors over the \
@@ -117,7 +127,8 @@ fn survivors_converge_when_a_robot_dies() {
 #[test]
 fn the_team_holds_its_formation_through_30_percent_loss() {
     let sim = run("loss30");
-    let formed = formed_before(&sim, 90.0, 6);
+    // Lossy from the start: the team must have formed before the judged window.
+    let formed = formed_before(&sim, sim.metrics.duration_s - 60.0, 6);
     let j = judge_last(&sim, 60.0, 6);
     let worst = j.worst;
     let accepted: u64 = sim
@@ -163,7 +174,7 @@ fn a_kidnapped_robot_recovers_and_the_team_re_forms() {
         "kidnap: R2's worst position error from 60 s on: {bad_after:.3} m ({rows_after} rows)"
     );
     assert!(bad_after < 0.3, "R2 did not recover: error {bad_after} m");
-    let formed = formed_before(&sim, 40.0, 4);
+    let formed = formed_before(&sim, first_fault_s(&sim), 4);
     let j = judge(&sim, sim.metrics.duration_s - 10.0, |s| s.error_true);
     assert_window(&sim, &j, 10.0, 4);
     println!(
@@ -217,11 +228,12 @@ fn a_robot_whose_camera_goes_dark_stops_and_the_team_holds() {
         .map(|p| (p.0 - path[0].0).hypot(p.1 - path[0].1))
         .fold(0.0, f64::max);
     assert!(moved < 0.05, "R2 drove {moved} m while lost");
-    let formed = formed_before(&sim, 40.0, 4);
-    let j = judge_last(&sim, 30.0, 3);
+    let formed = formed_before(&sim, first_fault_s(&sim), 4);
+    // R2 keeps its place, holding still where it was lost: the window judges all four.
+    let j = judge_last(&sim, 30.0, 4);
     println!(
-        "camera_dark: formed at {formed:.1} s; worst x̄ disagreement of the other 3 over the last \
-         30 s: {:.3} m ({} samples)",
+        "camera_dark: formed at {formed:.1} s; worst x̄ disagreement of the 4 (R2 holding still) \
+         over the last 30 s: {:.3} m ({} samples)",
         j.worst, j.samples
     );
     assert!(
