@@ -8,12 +8,16 @@
 //! filter shows here. See `host_sim::mrclam` for how the replay evaluates.
 //!
 //! Reads the dataset from `MRCLAM_DIR`, else `$HETFORM_SHARED/data/mrclam/dataset6`, else the
-//! workspace's `../shared/data/mrclam/dataset6`; skipped, saying so, when it is absent.
+//! workspace's `../shared/data/mrclam/dataset6`. When `MRCLAM_DIR` or `HETFORM_SHARED` is set,
+//! the data must be there: a missing dataset fails the tests. Only with neither set are they
+//! skipped, saying so, when the default place holds no data.
 
 use host_sim::mrclam::{self, Mode, ReplayConfig, ReplayResult};
 use std::path::PathBuf;
 
 fn dataset_dir() -> Option<PathBuf> {
+    let asked =
+        std::env::var_os("MRCLAM_DIR").is_some() || std::env::var_os("HETFORM_SHARED").is_some();
     let dir = std::env::var_os("MRCLAM_DIR")
         .map(PathBuf::from)
         .or_else(|| {
@@ -25,6 +29,11 @@ fn dataset_dir() -> Option<PathBuf> {
         });
     if dir.join("Barcodes.dat").is_file() {
         Some(dir)
+    } else if asked {
+        panic!(
+            "no MRCLAM dataset at {} (MRCLAM_DIR or HETFORM_SHARED names where it must be)",
+            dir.display()
+        );
     } else {
         eprintln!(
             "SKIP mrclam: no MRCLAM dataset at {} (set MRCLAM_DIR or HETFORM_SHARED)",
