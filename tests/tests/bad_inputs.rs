@@ -352,16 +352,15 @@ fn the_corpus_bases_are_valid() {
 }
 
 /// Every numeric leaf of a parsed TOML document: its path as the scenario's errors write it,
-/// its byte span, and whether it is a float.
+/// and its byte span.
 fn numbers(
     path: &str,
     v: &toml::Spanned<toml::de::DeValue<'_>>,
-    out: &mut Vec<(String, std::ops::Range<usize>, bool)>,
+    out: &mut Vec<(String, std::ops::Range<usize>)>,
 ) {
     use toml::de::DeValue;
     match v.get_ref() {
-        DeValue::Integer(_) => out.push((path.to_string(), v.span(), false)),
-        DeValue::Float(_) => out.push((path.to_string(), v.span(), true)),
+        DeValue::Integer(_) | DeValue::Float(_) => out.push((path.to_string(), v.span())),
         DeValue::Array(a) => {
             for (i, x) in a.iter().enumerate() {
                 numbers(&format!("{path}[{i}]"), x, out);
@@ -406,7 +405,7 @@ fn every_number_of_a_scenario_refuses_nan_and_infinity_naming_its_line() {
             numbers(k.get_ref(), v, &mut leaves);
         }
         assert!(leaves.len() >= 30, "{base}: only {} numbers", leaves.len());
-        for (path, span, float) in &leaves {
+        for (path, span) in &leaves {
             let line = line_of(text, span.start);
             for bad in ["nan", "inf", "-inf", "1e300", "-1e300"] {
                 let mutated = format!("{}{bad}{}", &text[..span.start], &text[span.end..]);
@@ -423,14 +422,12 @@ fn every_number_of_a_scenario_refuses_nan_and_infinity_naming_its_line() {
                             e.contains(&format!("line {line},")),
                             "{base} {path} = {bad}: the error does not name line {line}:\n{e}"
                         );
-                        // A range check names the field; a type error (a float for an
-                        // integer) is toml's, with the line shown.
-                        if *float && nonfinite {
-                            assert!(
-                                e.contains(path.as_str()),
-                                "{base} {path} = {bad}: the error does not name the field:\n{e}"
-                            );
-                        }
+                        // A range check and a type error (a float for an integer) alike
+                        // name the field.
+                        assert!(
+                            e.contains(&format!("{path}: ")),
+                            "{base} {path} = {bad}: the error does not name the field:\n{e}"
+                        );
                     }
                     Ok(()) => assert!(!nonfinite, "{base} {path} = {bad} was accepted"),
                 }

@@ -78,14 +78,11 @@ impl Scenario {
     /// # Errors
     /// As [`Scenario::load`].
     pub fn parse_named(text: &str, name: &str) -> anyhow::Result<Self> {
-        let syntax = |mut e: toml::de::Error| {
-            e.set_input(Some(text));
-            anyhow::anyhow!("{name}: {}", e.to_string().trim_end())
-        };
-        let doc = toml::de::DeTable::parse(text).map_err(syntax)?;
+        let doc = toml::de::DeTable::parse(text)
+            .map_err(|e| anyhow::anyhow!(source::toml_error(name, text, &e, None)))?;
         let source = Source::new(name, text, &doc);
-        let mut scenario =
-            Scenario::deserialize(toml::de::Deserializer::from(doc)).map_err(syntax)?;
+        let mut scenario = Scenario::deserialize(toml::de::Deserializer::from(doc))
+            .map_err(|e| anyhow::anyhow!(source::toml_error(name, text, &e, Some(&source))))?;
         scenario.source = source;
         scenario.validate()?;
         Ok(scenario)
