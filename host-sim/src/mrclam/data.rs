@@ -182,7 +182,7 @@ impl Table {
 /// # Errors
 /// A missing file, or a refused row, named by its file and line: not numbers, the wrong number
 /// of columns, a value out of range (NaN and infinities never pass), times out of order or
-/// farther than [`MAX_SPAN_S`] from the recording's start, a barcode or landmark table with
+/// farther than `MAX_SPAN_S` (a day) from the recording's start, a barcode or landmark table with
 /// duplicates or holes, or a robot file with too few rows.
 pub fn load(dir: &Path) -> anyhow::Result<Dataset> {
     let barcodes = Table::read(dir, "Barcodes.dat", &["subject", "barcode"])?;

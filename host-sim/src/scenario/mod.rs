@@ -5,7 +5,7 @@
 //! Unknown keys are errors, and every error names the file, line, column and field: a scenario
 //! that says something the simulator does not understand must not run silently without it.
 //! The file is parsed once into spanned values (`toml::de::DeTable`); serde reads the types of
-//! [`types`] from it, [`validate`] checks every value and their consistency by one mechanism
+//! `types` from it, `validate` checks every value and their consistency by one mechanism
 //! ([`check`]), and [`source`] turns a refused field's path back into its line.
 
 pub mod check;
@@ -91,7 +91,7 @@ impl Scenario {
     /// Every check serde cannot make: ranges of every number, names, counts, consistency.
     ///
     /// # Errors
-    /// Every failed check (up to [`validate::MAX_REPORTED`]), each with its field's line.
+    /// Every failed check (the first twelve shown), each with its field's line.
     pub fn validate(&self) -> anyhow::Result<()> {
         let errors = validate::check(self);
         if errors.is_empty() {
