@@ -130,7 +130,8 @@ impl SlotClock {
     /// The fine resynchronisation within the window; whether the clock moved.
     fn resync(&mut self, now: Instant, theirs: u32) -> bool {
         let observed = now - self.settle;
-        let error = observed.micros() - self.slot_start(theirs).micros();
+        // Saturating (Instant's subtraction): at the ends of time the two are i64s apart.
+        let error = (observed - self.slot_start(theirs)).micros();
         let moved = !self.synced || error < 0 || error > self.settle.micros();
         if moved {
             self.set(now, theirs);
@@ -167,5 +168,30 @@ impl Protocol {
 
     pub(super) fn plausible(&self, theirs: u32, mine: u32) -> bool {
         self.clock.plausible(theirs, mine)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_broadcast_at_the_ends_of_time_moves_the_clock_without_overflow() {
+        let cfg = ProtocolConfig::new(RobotId(0), Role::Independent, Body::Wheeled);
+        for now in [i64::MIN, i64::MIN + 1, -1, 0, i64::MAX - 1, i64::MAX] {
+            for theirs in [0, 1, 1 << 16, u32::MAX - 1, u32::MAX] {
+                let now = Instant::from_micros(now);
+                let mut clock = SlotClock::new(&cfg);
+                // The first broadcast heard is adopted, the second (the same slot, later by
+                // more than the settle time) moves the clock again.
+                assert_eq!(
+                    clock.follow(now, 1, theirs),
+                    Follow::InWindow { resynced: true }
+                );
+                assert!(clock.is_synced());
+                let _ = clock.follow(now + Duration::from_secs(1), 2, theirs);
+                assert!(clock.is_synced());
+            }
+        }
     }
 }
