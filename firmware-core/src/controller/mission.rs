@@ -179,6 +179,9 @@ impl Mission {
         out: &mut MissionOutput,
     ) {
         let me = protocol.id();
+        // A robot without an id speaks for no one: teammates drop everything but a slot claim
+        // from `RobotId::UNASSIGNED`. It reports no passage and clears none.
+        let speaks = me != RobotId::UNASSIGNED;
         let role = config.protocol.role;
         let policy = config.passage;
         let position = estimate.position();
@@ -198,7 +201,7 @@ impl Mission {
         }
 
         if let (true, Role::Independent, Some((scan, mask)), None) =
-            (policy.detect, role, scan, self.passage)
+            (policy.detect && speaks, role, scan, self.passage)
             && protocol
                 .formation()
                 .is_some_and(|(f, _)| f.shape() != policy.shape)
@@ -271,7 +274,7 @@ impl Mission {
         if let Some(passage) = self.passage.as_mut() {
             let through = |p: Vec2| (p - passage.centre).dot(&passage.direction) > policy.past_m;
             let all_through = through(position) && live.iter().all(|&(_, p, _)| through(p));
-            if all_through && !passage.cleared_sent {
+            if speaks && all_through && !passage.cleared_sent {
                 passage.cleared_sent = true;
                 out.passage_cleared = true;
                 let _ = out.send.push(Message::Event(EventKind::PassageCleared));
