@@ -10,6 +10,7 @@
 //! of threads.
 
 pub mod metrics;
+pub mod recording;
 pub mod robot;
 
 use anyhow::{Context, bail};
@@ -71,6 +72,8 @@ pub struct Simulation {
     waypoints: Vec<Vec2>,
     /// Record trajectories and per-step series (off for benchmarks).
     pub record: bool,
+    /// What replays need, while `record` is on.
+    pub recording: recording::Recording,
 }
 
 impl std::fmt::Debug for Simulation {
@@ -334,6 +337,7 @@ impl Simulation {
                     Noise::new(seed, setup.index, 2),
                     Noise::new(seed, setup.index, 4),
                 ],
+                recorded_scan: None,
             });
         }
         let receivers = (0..robots.len()).map(|i| Receiver::new(seed, i)).collect();
@@ -364,6 +368,7 @@ impl Simulation {
             faults_done,
             waypoints,
             record: true,
+            recording: recording::Recording::default(),
         })
     }
 
@@ -433,6 +438,7 @@ impl Simulation {
         let camera_every = ((self.scenario.control_hz / 10.0).round() as u64).max(1);
         let laser_every = ((self.scenario.control_hz / 5.0).round() as u64).max(1);
         let world = &self.world;
+        let record = self.record;
         self.robots.par_iter_mut().for_each(|robot| {
             let i = robot.index;
             if !world.bodies[i].alive {
@@ -446,6 +452,9 @@ impl Simulation {
             }
             if let (0, Some(laser)) = (control_index % laser_every, robot.senses.laser) {
                 let scan = world.laser_scan(i, &laser, &mut robot.noise[2]);
+                if record {
+                    robot.recorded_scan = Some(scan.clone());
+                }
                 with_runner!(&mut robot.runner, r => r.range.scan = Some(scan));
             }
             let tracker = robot.senses.tracker.map(|(sigma, bias)| {
@@ -467,9 +476,21 @@ impl Simulation {
                 sent.push((robot.index, frame));
             }
         }
+        if self.record {
+            for robot in &mut self.robots {
+                if let Some(scan) = robot.recorded_scan.take() {
+                    self.recording.scan(robot.index, &scan);
+                }
+            }
+            self.recording.sent(control_index, &sent);
+        }
         let due = self
             .world
             .carry_frames(sent, &mut self.receivers, &self.teams, &self.radio);
+        if self.record {
+            let latency = self.radio.latency_steps as u64;
+            self.recording.delivered(control_index, latency, &due);
+        }
         for (j, frame) in due {
             self.robots[j].deliver(frame);
         }
@@ -479,6 +500,9 @@ impl Simulation {
             };
             let e = out.events;
             let (x, y) = (out.estimate.x, out.estimate.y);
+            if self.record {
+                self.recording.stuck(t, robot.index, e.stuck);
+            }
             let (lost, found) = (e.lost && !robot.was_lost, !e.lost && robot.was_lost);
             robot.was_lost = e.lost;
             for (happened, what) in [
@@ -703,7 +727,13 @@ impl Simulation {
         let last_step = self.scenario.formations.len().saturating_sub(1);
         let at_goal = sample.at_goal;
         let record = self.record;
+        let rows = self.metrics.trajectories.len();
         self.metrics.push(sample, record);
+        if self.metrics.trajectories.len() > rows {
+            let mut recording = std::mem::take(&mut self.recording);
+            recording.capture(self, t);
+            self.recording = recording;
+        }
         let stop = &self.scenario.stop;
         (stop.on_converged
             && self.phase == Phase::Step(last_step)
