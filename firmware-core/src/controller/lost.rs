@@ -27,6 +27,7 @@
 use super::{Controller, Localization};
 use crate::geometry::Pose;
 use crate::sensors::{Sighting, SightingTarget};
+use protocol::PoseUncertainty;
 
 /// How far ahead of its heading a lost robot aims its turn, radians (it turns at its limit).
 const LOOK_ROUND_RAD: f32 = 1.0;
@@ -114,15 +115,17 @@ impl<const N: usize> Controller<N> {
     /// be: a tracker's or a fixed pose has no belief to lose. A robot started at a known pose
     /// is judged from its belief at once; one started anywhere is lost until it has found
     /// itself (its belief starts uniform, so wider than the camera sees).
-    pub(super) fn update_lost(&mut self) -> bool {
+    ///
+    /// `uncertainty` is the step's belief summary as broadcast (the particles' covariance,
+    /// floored and quantised), so the rule judges the spread teammates are told.
+    pub(super) fn update_lost(&mut self, uncertainty: &PoseUncertainty) -> bool {
         if !matches!(self.config.localization, Localization::Filter { .. }) {
             self.lost = false;
             return false;
         }
-        let estimate = self.filter.estimate();
-        let cov = estimate.covariance;
+        let (xx, _, yy) = uncertainty.covariance();
         let health = BeliefHealth {
-            sigma_m: libm::sqrtf(cov.xx.max(cov.yy)),
+            sigma_m: libm::sqrtf(xx.max(yy)),
             consistency: self.filter.sighting_consistency(),
             sightings: self.sightings_since_start,
         };

@@ -381,7 +381,7 @@ impl<const N: usize> Controller<N> {
             avoiding: false,
             lost: false,
         };
-        events.lost = self.update_lost();
+        events.lost = self.update_lost(&uncertainty);
         let demand = if events.lost {
             match self.lost_goal(estimate) {
                 lost::LostGoal::LookRound(pose) => {
