@@ -60,7 +60,7 @@ impl Protocol {
         let repeated = self
             .members
             .get(idx)
-            .and_then(|m| m.applied)
+            .and_then(|m| m.applied.get())
             .is_some_and(|a| {
                 a >= theirs
                     || a / self.cfg.period_slots as u32 == theirs / self.cfg.period_slots as u32
@@ -92,7 +92,7 @@ impl Protocol {
             return;
         };
         m.x_bar = Some(x_bar_r);
-        m.applied = Some(theirs);
+        m.applied = SlotMark::at(theirs);
         let place_r = m.place;
         let Some(active) = self.active.as_ref() else {
             return;
@@ -138,8 +138,9 @@ impl Protocol {
         let Some(m) = self.members.get_mut(idx) else {
             return claimed;
         };
-        let used = match (m.seen, m.top_speed) {
-            (Some((last, at)), Some(top)) if theirs > at => {
+        let used = match (m.seen.1.get(), m.top_speed) {
+            (Some(at), Some(top)) if theirs > at => {
+                let last = m.seen.0;
                 let u = &p.uncertainty;
                 let sigma = u.sigma_x.max(u.sigma_y).m();
                 let reach = top.m_s() * (theirs - at) as f32 * slot_s + 3.0 * sigma;
@@ -154,7 +155,7 @@ impl Protocol {
             }
             _ => claimed,
         };
-        m.seen = Some((used, theirs));
+        m.seen = (used, SlotMark::at(theirs));
         used
     }
 }

@@ -8,7 +8,7 @@ impl Protocol {
         if id == self.id.index() {
             return true;
         }
-        match self.members.get(id).and_then(|m| m.heard) {
+        match self.members.get(id).and_then(|m| m.heard.get()) {
             Some(h) => slot.saturating_sub(h) <= self.cfg.silence_limit,
             None => false,
         }
@@ -34,7 +34,7 @@ impl Protocol {
     pub(super) fn hear(&mut self, idx: usize, slot: u32) {
         let joined = !self.live(idx, slot);
         if let Some(m) = self.members.get_mut(idx) {
-            m.heard = Some(slot);
+            m.heard = SlotMark::at(slot);
         }
         if joined {
             self.give_place(idx);
@@ -79,6 +79,7 @@ impl Protocol {
         let k = self.cfg.silence_limit;
         for m in self.members.iter() {
             if m.heard
+                .get()
                 .is_some_and(|h| slot.saturating_sub(h) == k.saturating_add(1))
             {
                 self.stats.drops = self.stats.drops.saturating_add(1);

@@ -122,16 +122,35 @@ pub struct PoseDrops {
     pub no_estimate: u32,
 }
 
+/// A slot number, or never: an `Option<u32>` in four bytes instead of eight, since a member is
+/// kept for every robot of the team on a robot with 16 KiB of RAM. Slot `u32::MAX` (68 years
+/// of half-second slots) reads as never.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct SlotMark(u32);
+
+impl SlotMark {
+    const NEVER: Self = Self(u32::MAX);
+
+    fn at(slot: u32) -> Self {
+        Self(slot)
+    }
+
+    fn get(self) -> Option<u32> {
+        (self.0 != u32::MAX).then_some(self.0)
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Member {
     /// Slot of the last frame heard.
-    heard: Option<u32>,
+    heard: SlotMark,
     /// Slot of the last broadcast applied.
-    applied: Option<u32>,
+    applied: SlotMark,
     /// Its x̄ as last broadcast.
     x_bar: Option<Vec2>,
-    /// Its physical position as last used (after the speed bound), and that broadcast's slot.
-    seen: Option<(Vec2, u32)>,
+    /// Its physical position as last used (after the speed bound), and that broadcast's slot
+    /// (never: no position yet).
+    seen: (Vec2, SlotMark),
     /// Its body's top speed, from its heartbeats.
     top_speed: Option<TopSpeed>,
     /// Its place in the formation in force, or NO_PLACE.
@@ -140,10 +159,10 @@ struct Member {
 
 impl Member {
     const NEW: Self = Self {
-        heard: None,
-        applied: None,
+        heard: SlotMark::NEVER,
+        applied: SlotMark::NEVER,
         x_bar: None,
-        seen: None,
+        seen: (Vec2::new(0.0, 0.0), SlotMark::NEVER),
         top_speed: None,
         place: NO_PLACE,
     };

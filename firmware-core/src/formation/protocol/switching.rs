@@ -196,7 +196,9 @@ impl Protocol {
         self.members.iter().enumerate().all(|(id, m)| {
             id == self.id.index()
                 || !self.live(id, slot)
-                || m.applied.is_some_and(|a| slot.saturating_sub(a) <= window)
+                || m.applied
+                    .get()
+                    .is_some_and(|a| slot.saturating_sub(a) <= window)
         })
     }
 
