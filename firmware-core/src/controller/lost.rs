@@ -64,7 +64,7 @@ impl LostRule {
         let judged = h.sightings >= warm;
         let inconsistent = judged
             && if was_lost {
-                !(h.consistency > found_above)
+                h.consistency.is_nan() || h.consistency <= found_above
             } else {
                 h.consistency < lost_below
             };
@@ -74,7 +74,7 @@ impl LostRule {
             self.see_range_m
         };
         // NaN spread: nothing is known of where the robot is.
-        let dispersed = !(2.0 * h.sigma_m <= spread_limit);
+        let dispersed = h.sigma_m.is_nan() || 2.0 * h.sigma_m > spread_limit;
         inconsistent || dispersed
     }
 
@@ -164,7 +164,8 @@ impl<const N: usize> Controller<N> {
         let to = seen - estimate.position();
         let near = 0.5 * self.lost_rule().see_range_m;
         // Near enough to see it again: look round here.
-        if !(to.norm_squared() > near * near) {
+        let d2 = to.norm_squared();
+        if d2.is_nan() || d2 <= near * near {
             return look_round;
         }
         LostGoal::GoTo(Pose::new(seen.x, seen.y, libm::atan2f(to.y, to.x)))
