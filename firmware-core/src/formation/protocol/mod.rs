@@ -123,8 +123,8 @@ pub struct PoseDrops {
 }
 
 /// A slot number, or never: an `Option<u32>` in four bytes instead of eight, since a member is
-/// kept for every robot of the team on a robot with 16 KiB of RAM. Slot `u32::MAX` (68 years
-/// of half-second slots) reads as never.
+/// kept for every robot of the team within the robot's RAM budget (firmware-mcu's
+/// `expected/budget.json`). Slot `u32::MAX`, the counter's last, reads as never.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct SlotMark(u32);
 
