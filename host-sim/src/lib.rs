@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod crowd;
+pub mod family;
 pub mod mcap_export;
 pub mod mrclam;
 pub mod paper;

@@ -37,7 +37,7 @@ use crate::formation::{Formation, Observation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
 use crate::inplace::init_fields;
 use crate::localization::{ParticleFilter, TeammateBelief, quantize_covariance};
-use crate::motion::BodyController;
+use crate::motion::{BodyController, Demand};
 use crate::rng::Rng;
 use crate::sensors::MarkerKind;
 use crate::time::{Duration, Instant};
@@ -98,6 +98,10 @@ pub struct Controller<const N: usize> {
     external: Pose,
     holding: bool,
     lost: bool,
+    /// Sightings used since the start, for the lost rule's warm-up (see `lost`).
+    sightings_since_start: u32,
+    /// Where the marker of the last sighting used is (see `lost`).
+    last_seen: Option<Vec2>,
     route_speed: f32,
     /// The beams of the step's scan that are teammates (see `perceive_scan`).
     scan_mask: BeamMask,
@@ -189,6 +193,8 @@ impl<const N: usize> Controller<N> {
             external = start.map_or(Pose::default(), |(pose, _, _)| pose);
             holding = false;
             lost = false;
+            sightings_since_start = 0;
+            last_seen = None;
             route_speed = 0.0;
             scan_mask = BeamMask::NONE;
             stats = ControllerStats::default();
@@ -253,8 +259,22 @@ impl<const N: usize> Controller<N> {
     ) -> Result<(), ConfigError> {
         let formation =
             Formation::new(shape, members, scale).map_err(|_| ConfigError::Field("formation"))?;
+        self.start_in(&formation, heading, epsilon)
+    }
+
+    /// Starts the team in `formation`, any shape, [`Shape::Custom`] offsets included (every
+    /// robot at boot, so no command needs to travel).
+    ///
+    /// # Errors
+    /// ε is outside (0, 2), or the formation cannot be taken.
+    pub fn start_in(
+        &mut self,
+        formation: &Formation,
+        heading: f32,
+        epsilon: f32,
+    ) -> Result<(), ConfigError> {
         self.protocol
-            .start_in(&formation, heading, epsilon)
+            .start_in(formation, heading, epsilon)
             .map_err(|_| ConfigError::Field("formation"))?;
         self.task = Task::Formation;
         Ok(())
@@ -379,10 +399,28 @@ impl<const N: usize> Controller<N> {
             passage_cleared: mission_out.passage_cleared,
             ..StepEvents::default()
         };
-        events.lost = self.update_lost(validity);
+        events.lost = self.update_lost(&uncertainty);
         let blind = self.update_blind(now, &live, &mut events);
         let demand = if events.lost {
-            self.lost_demand(estimate)
+            match self.lost_goal(estimate) {
+                lost::LostGoal::LookRound(pose) => {
+                    self.holding = true;
+                    Demand::Pose(pose)
+                }
+                lost::LostGoal::GoTo(place) => {
+                    self.demand(
+                    now,
+                    estimate,
+                    Some(place),
+                    false,
+                    None,
+                    None,
+                    inputs.contact,
+                    blind,
+                    &mut events,
+                )
+                }
+            }
         } else {
             let look = self.look_heading(estimate, &live);
             self.demand(
@@ -565,7 +603,8 @@ impl<const N: usize> Controller<N> {
                 let belief = |id: RobotId| teammates.get(id.index()).and_then(|t| t.belief);
                 match self.filter.update(s, &self.config.map, belief, now) {
                     Ok(_) => {
-                        self.stats.sightings_used = self.stats.sightings_used.saturating_add(1)
+                        self.stats.sightings_used = self.stats.sightings_used.saturating_add(1);
+                        self.remember_seen(s);
                     }
                     Err(_) => {
                         self.stats.sightings_refused =
