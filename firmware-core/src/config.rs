@@ -15,6 +15,8 @@ const _: () = assert!(MAX_ROBOTS >= 1 && MAX_ROBOTS < protocol::RobotId::UNASSIG
 
 /// Most obstacles (static and moving) the avoidance layer tracks at once.
 pub const MAX_OBSTACLES: usize = 16;
+// The avoider indexes obstacles with u8 on the step's stack.
+const _: () = assert!(MAX_OBSTACLES <= u8::MAX as usize);
 
 /// Most objects the scan tracker follows at once (`avoidance::Tracker`): the small clusters of a
 /// laser scan (bodies, posts) and the teammates seen by camera.

@@ -10,7 +10,8 @@ use protocol::{Heartbeat, RobotId};
 
 /// Default character factor ρ, 1/s. On a cycle of radius r the field runs at ρr; 2/s makes that
 /// faster than any cruise speed of the paper's robots for r ≥ 0.4 m, so the cruise speed governs.
-/// Give an obstacle a smaller ρ to make robots pass it slowly (the paper's "character").
+/// Give a kind of obstacle a smaller ρ to make robots pass it slowly (the paper's "character",
+/// see [`Characters`]).
 pub const DEFAULT_RHO: f32 = 2.0;
 
 /// Default convergence factor γ, 1/m². γr² ≈ 1 at the radii of the paper's robots (0.5-1 m): the
@@ -32,6 +33,67 @@ pub enum ObstacleSource {
     /// Extracted from a range scan: no identity across scans; the avoider associates it with
     /// what it remembers by position.
     Scan,
+}
+
+/// The factors of eq. 5 for one kind of obstacle: character factor ρ (1/s) and convergence
+/// factor γ (1/m²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleFactors {
+    /// ρ, 1/s.
+    pub rho: f32,
+    /// γ, 1/m².
+    pub gamma: f32,
+}
+
+impl CycleFactors {
+    /// [`DEFAULT_RHO`] and [`DEFAULT_GAMMA`].
+    pub const DEFAULT: Self = Self {
+        rho: DEFAULT_RHO,
+        gamma: DEFAULT_GAMMA,
+    };
+
+    /// Whether 0 < ρ ≤ 1000 and 0 < γ ≤ 10⁶.
+    pub fn is_valid(&self) -> bool {
+        self.rho > 0.0 && self.rho <= 1.0e3 && self.gamma > 0.0 && self.gamma <= 1.0e6
+    }
+}
+
+/// The paper's obstacle "characters" (Section 2.3: "different obstacles have their own
+/// characters, with ρ matching to characters"): one pair of eq. 5's factors for each kind of
+/// obstacle the robot can tell apart, which is where it comes from. Kept per kind rather than in
+/// every obstacle: the robot knows no more of an obstacle's character than its source, and the
+/// obstacle lists are the largest part of its RAM.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Characters {
+    /// Obstacles of the map.
+    pub map: CycleFactors,
+    /// Teammates, heard or sensed.
+    pub teammate: CycleFactors,
+    /// What the laser sees that is no teammate.
+    pub scan: CycleFactors,
+}
+
+impl Characters {
+    /// [`CycleFactors::DEFAULT`] for every kind.
+    pub const DEFAULT: Self = Self {
+        map: CycleFactors::DEFAULT,
+        teammate: CycleFactors::DEFAULT,
+        scan: CycleFactors::DEFAULT,
+    };
+
+    /// The factors of an obstacle from `source`.
+    pub fn of(&self, source: ObstacleSource) -> CycleFactors {
+        match source {
+            ObstacleSource::Map(_) => self.map,
+            ObstacleSource::Teammate(_) => self.teammate,
+            ObstacleSource::Scan => self.scan,
+        }
+    }
+
+    /// Whether every kind's factors are valid.
+    pub fn is_valid(&self) -> bool {
+        self.map.is_valid() && self.teammate.is_valid() && self.scan.is_valid()
+    }
 }
 
 /// An obstacle's shape, world frame.
@@ -62,8 +124,6 @@ pub enum ObstacleError {
     NonFinite,
     /// A size (radius, half width) was negative or beyond 1 km, or a circle's radius zero.
     BadSize,
-    /// ρ or γ not positive and finite.
-    BadFactor,
 }
 
 impl fmt::Display for ObstacleError {
@@ -73,22 +133,27 @@ impl fmt::Display for ObstacleError {
                 "obstacle coordinate or velocity not finite or out of range"
             }
             ObstacleError::BadSize => "obstacle size out of range",
-            ObstacleError::BadFactor => "obstacle rho or gamma not positive and finite",
         })
     }
 }
 
 impl core::error::Error for ObstacleError {}
 
-/// One obstacle: a shape, a velocity (zero for static ones), its own character factor ρ and
-/// convergence factor γ (eq. 5), and where it comes from. Every field is validated on
-/// construction, so the avoider never meets a NaN.
+/// One obstacle: a shape, a velocity (zero for static ones) and where it comes from (which
+/// gives its factors of eq. 5, see [`Characters`]). Every field is validated on construction, so
+/// the avoider never meets a NaN.
+///
+/// Stored as a thickened segment [a, b]: a disc is the segment of zero length (a = b) thickened
+/// by its radius, which takes no tag beside the shape (32 bytes an obstacle, not 36, in lists
+/// that are most of the robot's RAM). [`Obstacle::shape`] gives the shape back; a segment given
+/// with both ends equal is that disc.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obstacle {
-    shape: Shape,
+    a: Vec2,
+    b: Vec2,
+    /// A disc's radius, a segment's half width.
+    size: f32,
     velocity: Vec2,
-    rho: f32,
-    gamma: f32,
     source: ObstacleSource,
 }
 
@@ -116,10 +181,10 @@ impl Obstacle {
             return Err(ObstacleError::BadSize);
         }
         Ok(Self {
-            shape: Shape::Circle { centre, radius },
+            a: centre,
+            b: centre,
+            size: radius,
             velocity: Vec2::zeros(),
-            rho: DEFAULT_RHO,
-            gamma: DEFAULT_GAMMA,
             source,
         })
     }
@@ -142,10 +207,10 @@ impl Obstacle {
             return Err(ObstacleError::BadSize);
         }
         Ok(Self {
-            shape: Shape::Segment { a, b, half_width },
+            a,
+            b,
+            size: half_width,
             velocity: Vec2::zeros(),
-            rho: DEFAULT_RHO,
-            gamma: DEFAULT_GAMMA,
             source,
         })
     }
@@ -179,35 +244,25 @@ impl Obstacle {
         Ok(Self { velocity, ..self })
     }
 
-    /// The same obstacle with its own character factor ρ (1/s) and convergence factor γ (1/m²).
-    ///
-    /// # Errors
-    /// [`ObstacleError::BadFactor`] unless 0 < ρ ≤ 1000 and 0 < γ ≤ 10⁶.
-    pub fn with_factors(self, rho: f32, gamma: f32) -> Result<Self, ObstacleError> {
-        if !(rho > 0.0 && rho <= 1.0e3 && gamma > 0.0 && gamma <= 1.0e6) {
-            return Err(ObstacleError::BadFactor);
-        }
-        Ok(Self { rho, gamma, ..self })
-    }
-
     /// The shape.
     pub fn shape(&self) -> Shape {
-        self.shape
+        if self.a == self.b {
+            Shape::Circle {
+                centre: self.a,
+                radius: self.size,
+            }
+        } else {
+            Shape::Segment {
+                a: self.a,
+                b: self.b,
+                half_width: self.size,
+            }
+        }
     }
 
     /// The velocity, m/s.
     pub fn velocity(&self) -> Vec2 {
         self.velocity
-    }
-
-    /// ρ, 1/s.
-    pub fn rho(&self) -> f32 {
-        self.rho
-    }
-
-    /// γ, 1/m².
-    pub fn gamma(&self) -> f32 {
-        self.gamma
     }
 
     /// Where it comes from.
@@ -217,17 +272,14 @@ impl Obstacle {
 
     /// Its size beyond its core: a circle's radius, a segment's half width.
     pub fn size(&self) -> f32 {
-        match self.shape {
-            Shape::Circle { radius, .. } => radius,
-            Shape::Segment { half_width, .. } => half_width,
-        }
+        self.size
     }
 
     /// The point of the obstacle's core (a circle's centre, a segment's line) nearest to `p`: the
     /// centre of its limit cycle as seen from `p`. For a segment this is the "moving virtual
     /// circle": it slides along the wall with the robot.
     pub fn core_point(&self, p: Vec2) -> Vec2 {
-        match self.shape {
+        match self.shape() {
             Shape::Circle { centre, .. } => centre,
             Shape::Segment { a, b, .. } => closest_on_segment(p, a, b),
         }
@@ -338,8 +390,6 @@ mod tests {
         );
         let o = Obstacle::circle(s, Vec2::zeros(), 1.0).unwrap();
         assert!(o.with_velocity(Vec2::new(0.0, f32::INFINITY)).is_err());
-        assert!(o.with_factors(0.0, 1.0).is_err());
-        assert!(o.with_factors(1.0, f32::NAN).is_err());
         assert!(Obstacle::segment(s, Vec2::zeros(), Vec2::new(1.0, 0.0), -0.1).is_err());
     }
 

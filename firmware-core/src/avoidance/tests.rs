@@ -164,7 +164,7 @@ proptest! {
         let free = (goal - p).normalize() * prm.cruise_speed;
         let rel_speed = o.velocity().norm().max((free - o.velocity()).norm());
         let r = time_variable_radius(safety, rel_speed, prm.reaction_time, prm.relative_speed_cap);
-        let lc = LimitCycle::new_checked(c, r, o.rho(), o.gamma(), rotation).unwrap();
+        let lc = LimitCycle::new_checked(c, r, DEFAULT_RHO, DEFAULT_GAMMA, rotation).unwrap();
         let f = lc.velocity(p);
         let gap = dist - safety - prm.brake_buffer;
         prop_assume!(gap > 0.2); // the barrier only scales, but keep clear of the creep floor

@@ -100,19 +100,58 @@ pub struct Track {
     pub position: Vec2,
     /// Filtered velocity, m/s (see [`Track::velocity_for`]).
     velocity: Vec2,
-    /// The last measured radius, metres.
-    pub radius: f32,
+    /// The last measured radius, millimetres, rounded up (see [`Track::radius`]).
+    radius_mm: u16,
     /// When last matched.
     pub last_seen: Instant,
     /// Matches so far (saturating).
     pub hits: u8,
     /// The teammate this object is, if attributed.
     pub teammate: Option<RobotId>,
-    /// When that identity was last confirmed (by association, a sighting or a touch).
-    pub identified_at: Instant,
+    /// How long before `last_seen` that identity was last confirmed (by association, a sighting
+    /// or a touch), milliseconds, saturating: an identity is only ever confirmed when the track
+    /// is seen, so a lag beside `last_seen` gives both times, in 8 bytes fewer a track than a
+    /// second `Instant` (see [`Track::identified_at`]).
+    identity_lag_ms: u16,
+}
+
+/// Milliseconds of `d`, within u16 (negative as 0).
+fn lag_ms(d: Duration) -> u16 {
+    u16::try_from(d.micros().max(0) / 1000).unwrap_or(u16::MAX)
+}
+
+/// Millimetres of a radius `r` (metres), rounded up (an object is never taken as smaller),
+/// within u16.
+fn radius_mm(r: f32) -> u16 {
+    let mm = libm::ceilf(r * 1000.0);
+    if mm.is_nan() || mm <= 0.0 {
+        0
+    } else if mm >= f32::from(u16::MAX) {
+        u16::MAX
+    } else {
+        mm as u16
+    }
 }
 
 impl Track {
+    /// The last measured radius, metres, to the millimetre above (kept in two bytes: with the
+    /// identity's lag, a track is 32 bytes rather than 40).
+    pub fn radius(&self) -> f32 {
+        f32::from(self.radius_mm) * 1.0e-3
+    }
+
+    /// When its identity was last confirmed; never more than about 65 s before `last_seen`
+    /// (longer reads as that long).
+    pub fn identified_at(&self) -> Instant {
+        self.last_seen - Duration::from_millis(i64::from(self.identity_lag_ms))
+    }
+
+    /// Attributes the track to teammate `id`, confirmed at its last sighting.
+    pub fn identify(&mut self, id: RobotId) {
+        self.teammate = Some(id);
+        self.identity_lag_ms = 0;
+    }
+
     /// The velocity the avoider uses: the filtered one once confirmed and above the still speed,
     /// else zero.
     pub fn velocity_for(&self, params: &TrackerParams) -> Vec2 {
@@ -249,8 +288,7 @@ impl Tracker {
             None => self.observe(now, &params, position, radius, &mut taken),
         };
         if let Some(t) = k.and_then(|k| self.tracks.get_mut(k)) {
-            t.teammate = Some(id);
-            t.identified_at = now;
+            t.identify(id);
         }
     }
 
@@ -287,11 +325,11 @@ impl Tracker {
                 let fresh = Track {
                     position: z,
                     velocity: Vec2::zeros(),
-                    radius,
+                    radius_mm: radius_mm(radius),
                     last_seen: now,
                     hits: 1,
                     teammate: None,
-                    identified_at: Instant::ZERO,
+                    identity_lag_ms: u16::MAX,
                 };
                 if self.tracks.push(fresh).is_ok() {
                     self.tracks.len() - 1
@@ -324,7 +362,7 @@ impl Tracker {
         if dt <= 1e-3 {
             // The same instant (a second sensor): take the measurement.
             t.position = z;
-            t.radius = radius;
+            t.radius_mm = radius_mm(radius);
             return;
         }
         let dt = dt.min(1.0);
@@ -337,7 +375,8 @@ impl Tracker {
             v *= params.max_speed / speed;
         }
         t.velocity = v;
-        t.radius = radius;
+        t.radius_mm = radius_mm(radius);
+        t.identity_lag_ms = t.identity_lag_ms.saturating_add(lag_ms(now - t.last_seen));
         t.last_seen = now;
         t.hits = t.hits.saturating_add(1);
     }

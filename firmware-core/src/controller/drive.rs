@@ -55,14 +55,17 @@ impl<const N: usize> Controller<N> {
         events: &mut StepEvents,
     ) -> bool {
         let after = self.config.blind_after;
-        let no_scan = self.last_scan_at.is_none_or(|t| now - t > after);
+        let no_scan = self.last_scan_at == super::NOT_YET || now - self.last_scan_at > after;
         let alone = self.config.protocol.period_slots <= 1;
         if !(no_scan && live.is_empty() && !alone) {
-            self.blind_since = None;
+            self.blind_since = super::NOT_YET;
             self.blind = false;
             return false;
         }
-        let since = *self.blind_since.get_or_insert(now);
+        if self.blind_since == super::NOT_YET {
+            self.blind_since = now;
+        }
+        let since = self.blind_since;
         if !self.blind && now - since >= after {
             self.blind = true;
             events.blind = true;

@@ -70,6 +70,10 @@ impl Teammate {
     };
 }
 
+/// "Not yet" for a time the Controller keeps: an `Instant` rather than an `Option`, 8 bytes
+/// each fewer of its static state.
+const NOT_YET: Instant = Instant::from_micros(i64::MIN);
+
 /// What the robot does with itself when it is not in a formation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Task {
@@ -111,8 +115,10 @@ pub struct Controller<const N: usize> {
     contact: contact::ContactState,
     /// This robot's worst-axis position σ, metres, from its last estimate.
     sigma_me: f32,
-    last_scan_at: Option<Instant>,
-    blind_since: Option<Instant>,
+    /// When the last laser scan came, or [`NOT_YET`].
+    last_scan_at: Instant,
+    /// Since when the robot has had neither scan nor teammate, or [`NOT_YET`].
+    blind_since: Instant,
     /// Blind for `blind_after` (reported).
     blind: bool,
     stalls_seen: u32,
@@ -183,7 +189,8 @@ impl<const N: usize> Controller<N> {
             body = BodyController::new(limits)
                 .with_gains(config.motion)
                 .map_err(|e| ConfigError::Field(e.field))?;
-            teammates = [Teammate::UNKNOWN; MAX_ROBOTS];
+            // Element by element: a whole array built first would be a copy on the boot stack.
+            teammates => |place| crate::inplace::init_array(place, |_| Teammate::UNKNOWN);
             scan_obstacles = Obstacles::new();
             obstacles = Obstacles::new();
             mission = Mission::new();
@@ -201,8 +208,8 @@ impl<const N: usize> Controller<N> {
             tracker = Tracker::new();
             contact = contact::ContactState::new();
             sigma_me = 0.0;
-            last_scan_at = None;
-            blind_since = None;
+            last_scan_at = NOT_YET;
+            blind_since = NOT_YET;
             blind = false;
             stalls_seen = 0;
             unreachable_told = false;

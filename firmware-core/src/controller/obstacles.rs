@@ -192,7 +192,7 @@ impl<const N: usize> Controller<N> {
         pose: Pose,
         live: &[mission::LiveTeammate],
     ) {
-        self.last_scan_at = Some(now);
+        self.last_scan_at = now;
         self.scan_obstacles.clear();
         self.scan_mask.clear();
         let _ = crate::avoidance::perception::extract_obstacles(
@@ -261,7 +261,7 @@ impl<const N: usize> Controller<N> {
         let t = self.config.teammate_avoidance;
         // Scan tracks lose an identity this scan does not confirm (camera tracks keep theirs).
         for tr in self.tracker.tracks_mut() {
-            if tr.last_seen == now && now - tr.identified_at > t.seen_memory {
+            if tr.last_seen == now && now - tr.identified_at() > t.seen_memory {
                 tr.teammate = None;
             }
         }
@@ -280,14 +280,13 @@ impl<const N: usize> Controller<N> {
                 let d = (tr.position - believed).norm();
                 let range = (tr.position - me).norm();
                 let size_tol = t.size_tolerance_m.max(2.0 * range * angle_increment);
-                let size_ok = (tr.radius - inflate - radius).abs() <= size_tol;
+                let size_ok = (tr.radius() - inflate - radius).abs() <= size_tol;
                 if d <= gate && size_ok && best.is_none_or(|(_, b)| d < b) {
                     best = Some((k, d));
                 }
             }
             if let Some(tr) = best.and_then(|(k, _)| self.tracker.tracks_mut().get_mut(k)) {
-                tr.teammate = Some(id);
-                tr.identified_at = now;
+                tr.identify(id);
             }
         }
     }
@@ -322,12 +321,12 @@ impl<const N: usize> Controller<N> {
                 live.iter().any(|&(id, believed, _)| {
                     let r = self.teammate_radius_of(id);
                     let reach = r + TEAMMATE_MASK_REACH_M + self.association_width_m(id.index());
-                    (tr.radius - inflate - r).abs() <= tol.max(0.5 * r)
+                    (tr.radius() - inflate - r).abs() <= tol.max(0.5 * r)
                         && (tr.position - believed).norm_squared() <= reach * reach
                 })
             };
             if tr.teammate.is_some() || body_near_belief() {
-                let _ = discs.push((tr.position, tr.radius + tol));
+                let _ = discs.push((tr.position, tr.radius() + tol));
             }
         }
         if discs.is_empty() {
@@ -398,7 +397,7 @@ impl<const N: usize> Controller<N> {
             let Some(id) = tr.teammate else { continue };
             if id == own
                 || placed.get(id.index()).copied().unwrap_or(true)
-                || now - tr.identified_at > memory
+                || now - tr.identified_at() > memory
                 || now - tr.last_seen > memory
             {
                 continue;
@@ -414,8 +413,8 @@ impl<const N: usize> Controller<N> {
                 None => tr.velocity_for(&params),
             };
             let radius = heartbeat
-                .map_or(tr.radius, |(hb, _)| self.teammate_radius(&hb))
-                .max(tr.radius);
+                .map_or(tr.radius(), |(hb, _)| self.teammate_radius(&hb))
+                .max(tr.radius());
             let age = (now - tr.last_seen).secs_f32().clamp(0.0, 1.0);
             let centre = tr.position + velocity * age;
             if let Ok(o) = Obstacle::circle(ObstacleSource::Teammate(id), centre, radius)

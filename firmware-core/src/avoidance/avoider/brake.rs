@@ -57,6 +57,7 @@ impl Avoider {
                     self.params.min_speed,
                     self.params.cruise_speed,
                     self.feed_forward(o),
+                    self.params.characters.of(o.source()),
                 );
                 let (lv, lh) = self.barrier(candidate, h, work, obs, p, period);
                 if lv * norm(candidate) > best * 1.01 {

@@ -5,7 +5,7 @@ use super::{Avoider, Work};
 use crate::avoidance::Steer;
 use crate::avoidance::geom::norm;
 use crate::avoidance::limit_cycle::{LimitCycle, Rotation};
-use crate::avoidance::obstacle::{Obstacle, ObstacleSource};
+use crate::avoidance::obstacle::{CycleFactors, Obstacle, ObstacleSource};
 use crate::geometry::Vec2;
 
 impl Avoider {
@@ -62,6 +62,7 @@ impl Avoider {
                 prm.min_speed,
                 prm.cruise_speed,
                 self.feed_forward(o),
+                self.params.characters.of(o.source()),
             );
             if i == g {
                 governing_velocity = v;
@@ -117,11 +118,12 @@ pub(super) fn cycle_velocity(
     min_speed: f32,
     cruise: f32,
     feed: f32,
+    factors: CycleFactors,
 ) -> Vec2 {
     // Eq. 5 / eq. 8 round the cycle's centre, by the one implementation of the paper's field
     // (θ0 = 0: a circular cycle's field does not depend on it, see `LimitCycle`). A cycle that
     // does not validate (a radius beyond 1 km) has no field here: the robot leaves sideways.
-    let f = LimitCycle::new_checked(centre, r, o.rho(), o.gamma(), rotation)
+    let f = LimitCycle::new_checked(centre, r, factors.rho, factors.gamma, rotation)
         .map_or(Vec2::zeros(), |cycle| cycle.velocity(p));
     let fnorm = norm(f);
     let dir = if fnorm > 1e-6 && fnorm.is_finite() {

@@ -154,8 +154,10 @@ struct Work {
     /// d − r.
     s: f32,
     in_range: bool,
-    record: Option<usize>,
-    cluster: usize,
+    /// Index into the records (u8: `Work` is one of [`MAX_OBSTACLES`] on the step's stack).
+    record: Option<u8>,
+    /// The cluster's root index.
+    cluster: u8,
     was_engaged: bool,
     engaged: bool,
     rotation: Option<Rotation>,
@@ -472,8 +474,10 @@ impl Avoider {
             if !w.in_range {
                 continue;
             }
-            w.record = self.find_record(o, &matched);
-            if let Some(k) = w.record {
+            w.record = self
+                .find_record(o, &matched)
+                .and_then(|k| u8::try_from(k).ok());
+            if let Some(k) = w.record.map(usize::from) {
                 if let Some(m) = matched.get_mut(k) {
                     *m = true;
                 }
@@ -485,9 +489,9 @@ impl Avoider {
 
         // Rule 4: clusters of obstacles too close to pass between (union-find over all of them:
         // a cluster's far members matter for the side to round it by).
-        let mut parent = [0usize; MAX_OBSTACLES];
+        let mut parent = [0u8; MAX_OBSTACLES];
         for (i, slot) in parent.iter_mut().enumerate() {
-            *slot = i;
+            *slot = u8::try_from(i).unwrap_or(u8::MAX);
         }
         for i in 0..work.len() {
             for j in (i + 1)..work.len() {
@@ -501,7 +505,7 @@ impl Avoider {
                 // safety circles themselves, not merely narrower than the slack.
                 let sense = |w: &Work| {
                     w.record
-                        .and_then(|k| self.records.get(k))
+                        .and_then(|k| self.records.get(usize::from(k)))
                         .map(|r| r.rotation)
                 };
                 let passing = matches!((sense(wi), sense(wj)), (Some(a), Some(b)) if a != b);
@@ -513,7 +517,7 @@ impl Avoider {
             }
         }
         for (i, w) in work.iter_mut().enumerate() {
-            w.cluster = find(&parent, i);
+            w.cluster = u8::try_from(find(&parent, i)).unwrap_or(u8::MAX);
         }
 
         // Rules 2 and 3 against the straight path to the goal.

@@ -1,6 +1,7 @@
 //! The avoider's parameters, their defaults and their validation.
 
 use crate::avoidance::geom::MAX_SPEED_M_S;
+use crate::avoidance::obstacle::Characters;
 use crate::time::Duration;
 use core::fmt;
 
@@ -59,6 +60,8 @@ pub struct AvoiderParams {
     pub sense_memory: Duration,
     /// How long an escape's yielding or backing off lasts (rule 8).
     pub escape_time: Duration,
+    /// Eq. 5's ρ and γ for each kind of obstacle.
+    pub characters: Characters,
 }
 
 impl Default for AvoiderParams {
@@ -85,6 +88,7 @@ impl Default for AvoiderParams {
             brake_buffer: 0.02,
             sense_memory: Duration::from_secs(5),
             escape_time: Duration::from_secs(3),
+            characters: Characters::DEFAULT,
         }
     }
 }
@@ -141,6 +145,11 @@ impl AvoiderParams {
         if self.sense_memory.micros() < 0 {
             return Err(ParamsError {
                 field: "sense_memory",
+            });
+        }
+        if !self.characters.is_valid() {
+            return Err(ParamsError {
+                field: "characters",
             });
         }
         Ok(())

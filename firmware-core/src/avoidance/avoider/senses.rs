@@ -95,7 +95,7 @@ impl Avoider {
             if given.is_none() {
                 let mut best: Option<((bool, bool), f32, Rotation)> = None;
                 for w in work.iter().filter(|w| w.cluster == cluster) {
-                    let Some(rec) = w.record.and_then(|k| self.records.get(k)) else {
+                    let Some(rec) = w.record.and_then(|k| self.records.get(usize::from(k))) else {
                         continue;
                     };
                     let key = (rec.governing, rec.engaged);
@@ -142,7 +142,7 @@ impl Avoider {
         obs: &[Obstacle],
         p: Vec2,
         motion: Vec2,
-        cluster: usize,
+        cluster: u8,
     ) -> Rotation {
         // The reference direction: relative motion with respect to the engaged member nearest
         // its cycle (the goal direction for static obstacles).
@@ -205,7 +205,7 @@ impl Avoider {
             if !w.in_range {
                 continue;
             }
-            if let Some(rec) = w.record.and_then(|k| self.records.get_mut(k)) {
+            if let Some(rec) = w.record.and_then(|k| self.records.get_mut(usize::from(k))) {
                 rec.rotation = rotation;
                 rec.anchor = w.q;
                 rec.governing = governing;
@@ -261,23 +261,23 @@ pub(super) fn core_distance2(a: &Obstacle, b: &Obstacle) -> f32 {
     }
 }
 
-pub(super) fn find(parent: &[usize; MAX_OBSTACLES], mut i: usize) -> usize {
+pub(super) fn find(parent: &[u8; MAX_OBSTACLES], mut i: usize) -> usize {
     // Depth is bounded by the count; the loop bound makes that explicit.
     for _ in 0..MAX_OBSTACLES {
-        match parent.get(i) {
-            Some(&p) if p != i => i = p,
+        match parent.get(i).map(|&p| usize::from(p)) {
+            Some(p) if p != i => i = p,
             _ => break,
         }
     }
     i
 }
 
-pub(super) fn union(parent: &mut [usize; MAX_OBSTACLES], i: usize, j: usize) {
+pub(super) fn union(parent: &mut [u8; MAX_OBSTACLES], i: usize, j: usize) {
     let (ri, rj) = (find(parent, i), find(parent, j));
     if ri != rj {
         let (lo, hi) = if ri < rj { (ri, rj) } else { (rj, ri) };
         if let Some(slot) = parent.get_mut(hi) {
-            *slot = lo;
+            *slot = u8::try_from(lo).unwrap_or(u8::MAX);
         }
     }
 }
