@@ -19,6 +19,7 @@
 //! last shape converged and when, collisions, lost events, stalls, and, if it did not converge,
 //! the reasons the run itself gives ([`crate::sim::diagnosis`]).
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -229,12 +230,46 @@ pub struct Outcome {
     pub converged_at_s: Option<f64>,
     /// Collision events.
     pub collisions: u64,
+    /// Collision events by what touched: "laser – laser", "laser – no laser", "no laser – no
+    /// laser" between robots, "laser – obstacle", "no laser – obstacle" (see [`touch_kinds`]).
+    pub collisions_by_kind: BTreeMap<String, u64>,
     /// Times a robot became lost.
     pub lost_events: usize,
     /// Robots stuck (no progress) at the end.
     pub stalls: usize,
     /// If it did not converge: why, as the run says.
     pub reasons: Vec<String>,
+}
+
+/// The run's collision events counted by what touched: each robot as "laser" or "no laser"
+/// (whether it carries one: the robots the laser's teammate mask and scan tracker serve), the
+/// other a robot likewise or an obstacle. Read from the events, one per contact.
+pub fn touch_kinds(sim: &Simulation) -> BTreeMap<String, u64> {
+    let kind = |name: &str| {
+        sim.robots.iter().find(|r| r.name == name).map(|r| {
+            if r.senses.laser.is_some() {
+                "laser"
+            } else {
+                "no laser"
+            }
+        })
+    };
+    let mut counts = BTreeMap::new();
+    for (_, robot, what) in &sim.metrics.events {
+        let Some(other) = what.strip_prefix("collision with ") else {
+            continue;
+        };
+        let Some(a) = kind(robot) else { continue };
+        let key = match kind(other) {
+            Some(b) => {
+                let (x, y) = if a <= b { (a, b) } else { (b, a) };
+                format!("{x} – {y}")
+            }
+            None => format!("{a} – obstacle"),
+        };
+        *counts.entry(key).or_insert(0) += 1;
+    }
+    counts
 }
 
 /// Runs one scene to its end.
@@ -267,6 +302,7 @@ pub fn run_scene(scene: Scene) -> anyhow::Result<Outcome> {
     }
     Ok(Outcome {
         collisions: m.collisions,
+        collisions_by_kind: touch_kinds(&sim),
         scene,
         converged_at_s,
         lost_events,
@@ -319,6 +355,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let collisions: u64 = outcomes.iter().map(|o| o.collisions).sum();
     let touching = outcomes.iter().filter(|o| o.collisions > 0).count();
     let lost: usize = outcomes.iter().map(|o| o.lost_events).sum();
+    let mut by_kind: BTreeMap<String, u64> = BTreeMap::new();
+    for (k, n) in outcomes.iter().flat_map(|o| &o.collisions_by_kind) {
+        *by_kind.entry(k.clone()).or_insert(0) += n;
+    }
     let summary = serde_json::json!({
         "seed": args.seed,
         "scenes": total,
@@ -326,6 +366,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "converged_share": converged as f64 / total as f64,
         "scenes_with_collisions": touching,
         "collisions": collisions,
+        "collisions_by_kind": by_kind,
         "lost_events": lost,
         "outcomes": outcomes,
     });
@@ -365,6 +406,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         args.seed,
         args.out.display()
     );
+    if !by_kind.is_empty() {
+        let kinds: Vec<String> = by_kind.iter().map(|(k, n)| format!("{k}: {n}")).collect();
+        println!("  collisions by what touched: {}", kinds.join(", "));
+    }
     for o in outcomes.iter().filter(|o| o.converged_at_s.is_none()) {
         println!("  {}: {}", o.scene.name, o.reasons.join("; "));
     }
