@@ -30,7 +30,9 @@ use firmware_core::formation::{Formation, ProtocolConfig};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::localization::{Landmark, LandmarkMap};
 use firmware_core::motion::BodyCommand;
-use firmware_core::sensors::{MarkerKind, OdometryDelta, RangeScan, Sighting, SightingTarget};
+use firmware_core::sensors::{
+    Contact, MarkerKind, OdometryDelta, RangeScan, Sighting, SightingTarget,
+};
 use firmware_core::time::{Duration, Instant};
 use libfuzzer_sys::fuzz_target;
 use protocol::frame::encode_frame;
@@ -185,6 +187,8 @@ struct Step {
     sightings: Option<Vec<SightingIn>>,
     scan: Option<ScanIn>,
     external_pose: Option<(Wild, Wild, Wild)>,
+    /// A bumper's touch, at a wild bearing.
+    contact: Option<Wild>,
     radio: Vec<Radio>,
     /// The robot's own frames of the last step, heard back.
     echo: bool,
@@ -728,6 +732,9 @@ fn run(input: &Run) {
                 external_pose: step
                     .external_pose
                     .map(|(x, y, t)| Pose::new(x.f(), y.f(), t.f())),
+                contact: step.contact.map(|b| Contact {
+                    bearing_rad: b.f(),
+                }),
             };
             let out = firmware("step", || robot.step(now, &inputs));
             check_outputs(&spec, &out, &mut observer);
