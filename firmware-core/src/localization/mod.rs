@@ -71,13 +71,15 @@
 //! report the observer to the teammate (each robot uses only what it sees itself).
 
 mod belief;
+mod config;
 mod filter;
 mod map;
 
 pub use belief::{BeliefError, BeliefSummary, Covariance2, TeammateBelief, quantize_covariance};
+pub use config::{ConfigError, FilterConfig, MotionNoise, SensorNoise};
 pub use filter::{
-    ConfigError, Estimate, FilterConfig, InitError, MAX_COORD_M, MAX_PARTICLES, MAX_SPREAD,
-    MAX_STEP_M, MAX_STEP_RAD, MIN_PARTICLES, MotionNoise, ParticleFilter, PredictError,
-    RECENT_TEAMMATES, ResampleOutcome, SensorNoise, UpdateError, UpdateReport,
+    Estimate, InitError, MAX_COORD_M, MAX_PARTICLES, MAX_SPREAD, MAX_STEP_M, MAX_STEP_RAD,
+    MIN_PARTICLES, ParticleFilter, PredictError, RECENT_TEAMMATES, ResampleOutcome, UpdateError,
+    UpdateReport,
 };
 pub use map::{Bounds, Landmark, LandmarkMap, MapError};

@@ -1,0 +1,358 @@
+//! The measurement updates: static landmarks (eq. 3) and teammates as moving landmarks (eq. 4),
+//! with the robust likelihood every sighting is weighed by.
+
+use super::recovery::SightingGeometry;
+use super::{MAX_COORD_M, Particle, ParticleFilter, UpdateError};
+use crate::fastmath;
+use crate::geometry::Vec2;
+use crate::localization::belief::{Covariance2, TeammateBelief};
+use crate::localization::config::SensorNoise;
+use crate::localization::map::LandmarkMap;
+use crate::sensors::{MarkerKind, Sighting, SightingTarget};
+use crate::time::Instant;
+use protocol::RobotId;
+
+/// What one measurement update did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateReport {
+    /// The sighting's likelihood averaged over the prior particle weights, in
+    /// [floor, 1]: about ½ for a well-localized filter and a correct sighting, near the floor
+    /// when the sighting contradicts every particle.
+    pub likelihood: f32,
+    /// The effective sample size after the update, in [1, N].
+    pub effective_sample_size: f32,
+}
+
+/// The likelihood of a squared Mahalanobis distance d²: a Student-t kernel with ν = 3,
+/// `(1 + d²/(2ν))^(-ν)`, floored. Near the mode it is the Gaussian `exp(-d²/2)` (the
+/// kernel tends to it as ν grows; at d = 1 the two differ by 3 %); beyond 3σ its tail is
+/// polynomial, so a belief that is wrong by several σ still feels a pull toward the sighting
+/// where a Gaussian would flatten every particle to the floor alike; the floor caps what a
+/// misread can cost. One division and two multiplies: no exponential per particle.
+/// A NaN or negative d² gets the floor.
+#[inline]
+fn robust_likelihood(d2: f32, floor: f32) -> f32 {
+    if d2 >= 0.0 {
+        let x = 1.0 / (1.0 + d2 * (1.0 / 6.0));
+        fastmath::max(x * x * x, floor)
+    } else {
+        floor
+    }
+}
+
+/// Whether a sighting's target is where the map says (a static landmark: the range scale can be
+/// learned from it) or itself uncertain (a teammate).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Target {
+    Known,
+    Uncertain,
+}
+
+impl<const N: usize> ParticleFilter<N> {
+    /// Measurement update (eq. 3) with a static landmark of `map`: range and bearing, or range
+    /// only when the sighting has no bearing.
+    ///
+    /// # Errors
+    /// [`UpdateError`]: an invalid sighting, a kind other than [`MarkerKind::Landmark`], an id
+    /// not in the map, or a range beyond [`FilterConfig::landmark`]'s maximum.
+    ///
+    /// [`FilterConfig::landmark`]: crate::localization::FilterConfig::landmark
+    pub fn update_landmark(
+        &mut self,
+        sighting: &Sighting,
+        map: &LandmarkMap,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        if !sighting.is_valid() {
+            return Err(UpdateError::InvalidSighting);
+        }
+        let (SightingTarget::Landmark(id), MarkerKind::Landmark) = (sighting.target, sighting.kind)
+        else {
+            return Err(UpdateError::WrongKind);
+        };
+        let landmark = map.get(id).ok_or(UpdateError::UnknownLandmark)?;
+        let noise = self.config.landmark;
+        let cov = Covariance2::isotropic(landmark.sigma_m * landmark.sigma_m);
+        self.update_point(
+            sighting,
+            landmark.position,
+            cov,
+            &noise,
+            sighting.bearing_rad,
+            Target::Known,
+            now,
+        )
+    }
+
+    /// Measurement update with a teammate's marker (eq. 4): the teammate is a landmark at its
+    /// broadcast position whose covariance, widened by how far it may have moved since
+    /// ([`FilterConfig::teammate_speed_m_s`] times the belief's age) and, with
+    /// [`FilterConfig::teammate_error_time_s`], multiplied by the count of this teammate's
+    /// recent sightings, widens the likelihood.
+    /// Single-colour markers give range and bearing; sequenced-colour markers range only.
+    ///
+    /// Range only: one sighting constrains the robot to a ring around the teammate; a second
+    /// ring, from another teammate's marker in the same step or a little later, intersects it,
+    /// and the particles keep the first ring meanwhile (resampling waits for the effective
+    /// sample size to fall), so the two together fix a position.
+    ///
+    /// # Errors
+    /// [`UpdateError`]: an invalid sighting, a [`MarkerKind::Landmark`] kind or landmark target,
+    /// a range beyond the marker kind's maximum, or a stale belief.
+    ///
+    /// [`FilterConfig::teammate_speed_m_s`]: crate::localization::FilterConfig::teammate_speed_m_s
+    /// [`FilterConfig::teammate_error_time_s`]: crate::localization::FilterConfig::teammate_error_time_s
+    pub fn update_teammate(
+        &mut self,
+        sighting: &Sighting,
+        belief: &TeammateBelief,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        if !sighting.is_valid() {
+            return Err(UpdateError::InvalidSighting);
+        }
+        if !matches!(sighting.target, SightingTarget::Robot(_)) {
+            return Err(UpdateError::WrongKind);
+        }
+        let (noise, bearing) = match sighting.kind {
+            MarkerKind::Landmark => return Err(UpdateError::WrongKind),
+            MarkerKind::SingleColour => (self.config.single_colour, sighting.bearing_rad),
+            MarkerKind::SequencedColour => (self.config.sequenced_colour, None),
+        };
+        if now < belief.received_at {
+            return Err(UpdateError::StaleBelief);
+        }
+        let age = (now - belief.received_at).secs_f32();
+        if age > self.config.teammate_max_age_s {
+            return Err(UpdateError::StaleBelief);
+        }
+        if !(belief.position.x.abs() <= MAX_COORD_M
+            && belief.position.y.abs() <= MAX_COORD_M
+            && belief.covariance.is_valid())
+        {
+            return Err(UpdateError::InvalidSighting);
+        }
+        let drift = self.config.teammate_speed_m_s * age;
+        let mut cov = belief.covariance;
+        cov.xx += drift * drift;
+        cov.yy += drift * drift;
+        let tau = self.config.teammate_error_time_s;
+        if tau > 0.0
+            && let SightingTarget::Robot(id) = sighting.target
+        {
+            let n = self.count_teammate_use(id.0, now, tau);
+            cov.xx *= n;
+            cov.xy *= n;
+            cov.yy *= n;
+        }
+        self.update_point(
+            sighting,
+            belief.position,
+            cov,
+            &noise,
+            bearing,
+            Target::Uncertain,
+            now,
+        )
+    }
+
+    /// Dispatches a sighting: static landmarks to [`Self::update_landmark`], teammates'
+    /// markers to [`Self::update_teammate`] with the belief `teammate` gives for their id.
+    ///
+    /// # Errors
+    /// As those two, and [`UpdateError::UnknownTeammate`] when `teammate` has no belief.
+    pub fn update(
+        &mut self,
+        sighting: &Sighting,
+        map: &LandmarkMap,
+        teammate: impl FnOnce(RobotId) -> Option<TeammateBelief>,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        match sighting.target {
+            SightingTarget::Landmark(_) => self.update_landmark(sighting, map, now),
+            SightingTarget::Robot(id) => {
+                let belief = teammate(id).ok_or(UpdateError::UnknownTeammate)?;
+                self.update_teammate(sighting, &belief, now)
+            }
+        }
+    }
+
+    /// The update against a point landmark at `target` with position covariance `cov`.
+    #[allow(clippy::too_many_arguments)]
+    fn update_point(
+        &mut self,
+        sighting: &Sighting,
+        target: Vec2,
+        cov: Covariance2,
+        noise: &SensorNoise,
+        bearing: Option<f32>,
+        kind: Target,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        // Every sighting comes through the one camera: its range scale applies to all. The
+        // scale learns from this sighting first, if it may, and the update uses what it learned.
+        if sighting.range_m / self.range_scale > noise.max_range_m {
+            return Err(UpdateError::OutOfRange);
+        }
+        if kind == Target::Known {
+            self.learn_range_scale(sighting.range_m, target);
+        }
+        let range = sighting.range_m / self.range_scale;
+        let sigma_r = noise.range_sigma_m + noise.range_sigma_rel * range;
+        let var_r = sigma_r * sigma_r;
+        let (tx, ty) = (target.x, target.y);
+        let report = match bearing {
+            Some(b) => {
+                // In the sighting's frame (along the line of sight, and across it), the sensor
+                // covariance is diag(σr², (r σb)²); the landmark's covariance rotates into that
+                // frame through the measurement Jacobian. The rotation is taken at the mean
+                // heading, once per sighting (exact when the landmark covariance is isotropic,
+                // as for static landmarks and age-dominated teammate beliefs).
+                let (sb, cb) = fastmath::sin_cos(b);
+                let (ms, mc) = self.mean_heading_sin_cos();
+                let (ux, uy) = (cb * mc - sb * ms, sb * mc + cb * ms);
+                let along = cov.xx * ux * ux + 2.0 * cov.xy * ux * uy + cov.yy * uy * uy;
+                let across = cov.xx * uy * uy - 2.0 * cov.xy * ux * uy + cov.yy * ux * ux;
+                let cross = (cov.yy - cov.xx) * ux * uy + cov.xy * (ux * ux - uy * uy);
+                let sigma_b = range * noise.bearing_sigma_rad;
+                let s11 = var_r + along;
+                let s22 = sigma_b * sigma_b + across;
+                let s12 = cross;
+                let det = fastmath::max(s11 * s22 - s12 * s12, 1e-12);
+                let (i11, i12, i22) = (s22 / det, -s12 / det, s11 / det);
+                self.reweigh(|p| {
+                    // The sighting's direction in the world, from this particle's heading.
+                    let vx = cb * p.cos - sb * p.sin;
+                    let vy = sb * p.cos + cb * p.sin;
+                    // Where the landmark is, less where this particle sees it.
+                    let ex = tx - p.x - range * vx;
+                    let ey = ty - p.y - range * vy;
+                    let a = ex * vx + ey * vy;
+                    let c = ey * vx - ex * vy;
+                    i11 * a * a + 2.0 * i12 * a * c + i22 * c * c
+                })
+            }
+            None => {
+                // Range only: innovation r - |target - p|, variance σr² + uᵀ Σ u with u the
+                // particle's line of sight (per particle: on a ring every direction occurs).
+                self.reweigh(|p| {
+                    let ex = tx - p.x;
+                    let ey = ty - p.y;
+                    let d2 = fastmath::max(ex * ex + ey * ey, 1e-6);
+                    let innovation = range - fastmath::sqrt(d2);
+                    let q = cov.xx * ex * ex + 2.0 * cov.xy * ex * ey + cov.yy * ey * ey;
+                    innovation * innovation * d2 / (var_r * d2 + q)
+                })
+            }
+        };
+        self.last_sighting = Some(now);
+        self.last_geometry = Some(SightingGeometry {
+            target,
+            target_sigma: fastmath::sqrt(fastmath::max(cov.max_eigenvalue(), 0.0)),
+            range,
+            range_sigma: sigma_r,
+            bearing: bearing.map(|b| (b, noise.bearing_sigma_rad)),
+        });
+        Ok(report)
+    }
+
+    /// Multiplies every weight by the robust likelihood of its squared Mahalanobis distance
+    /// (see [`FilterConfig::likelihood_floor`]) and renormalizes; updates the recovery and
+    /// validity averages.
+    fn reweigh(&mut self, mahalanobis2: impl Fn(&Particle) -> f32) -> UpdateReport {
+        let floor = self.config.likelihood_floor;
+        let mut sum = 0.0f32;
+        for p in self.particles.iter_mut() {
+            let l = robust_likelihood(mahalanobis2(p), floor);
+            p.weight *= l;
+            sum += p.weight;
+        }
+        // Weights summed to 1 before, so the sum is the weighted mean likelihood.
+        let likelihood = sum;
+        self.normalize(sum);
+        let c = &self.config;
+        if c.recovery_alpha_slow > 0.0 {
+            self.w_slow += c.recovery_alpha_slow * (likelihood - self.w_slow);
+            self.w_fast += c.recovery_alpha_fast * (likelihood - self.w_fast);
+        }
+        self.likelihood_ema += c.validity_likelihood_rate * (likelihood - self.likelihood_ema);
+        UpdateReport {
+            likelihood,
+            effective_sample_size: self.ess,
+        }
+    }
+
+    /// Scales weights to sum 1 and recomputes the effective sample size. A sum that is not
+    /// positive and finite (impossible with validated inputs) resets the weights to uniform.
+    fn normalize(&mut self, sum: f32) {
+        if !(sum > 1e-30 && sum.is_finite()) {
+            let w = 1.0 / N as f32;
+            for p in self.particles.iter_mut() {
+                p.weight = w;
+            }
+            self.ess = N as f32;
+            return;
+        }
+        let inv = 1.0 / sum;
+        let mut sq = 0.0f32;
+        for p in self.particles.iter_mut() {
+            p.weight *= inv;
+            sq += p.weight * p.weight;
+        }
+        self.ess = if sq > 0.0 {
+            (1.0 / sq).clamp(1.0, N as f32)
+        } else {
+            N as f32
+        };
+    }
+
+    fn mean_heading_sin_cos(&self) -> (f32, f32) {
+        let (mut s, mut c) = (0.0f32, 0.0f32);
+        for p in &self.particles {
+            s += p.weight * p.sin;
+            c += p.weight * p.cos;
+        }
+        let norm2 = s * s + c * c;
+        if norm2 > 1e-12 {
+            let inv = 1.0 / fastmath::sqrt(norm2);
+            (s * inv, c * inv)
+        } else {
+            (0.0, 1.0)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::localization::Landmark;
+
+    #[test]
+    fn weights_stay_normalized_and_ess_in_range() {
+        let mut f = ParticleFilter::<128>::new(3);
+        f.init_uniform();
+        let map = {
+            let mut m = LandmarkMap::new();
+            m.add(Landmark {
+                id: 1,
+                position: Vec2::new(1.0, 2.0),
+                sigma_m: 0.0,
+            })
+            .unwrap();
+            m
+        };
+        let s = Sighting {
+            target: SightingTarget::Landmark(1),
+            kind: MarkerKind::Landmark,
+            range_m: 2.0,
+            bearing_rad: Some(0.3),
+        };
+        for _ in 0..50 {
+            let r = f.update_landmark(&s, &map, Instant::ZERO).unwrap();
+            let sum: f32 = f.particles.iter().map(|p| p.weight).sum();
+            assert!((sum - 1.0).abs() < 1e-4, "{sum}");
+            assert!(r.effective_sample_size >= 1.0 && r.effective_sample_size <= 128.0);
+            assert!(r.likelihood >= f.config.likelihood_floor * 0.999 && r.likelihood <= 1.0);
+        }
+    }
+}
