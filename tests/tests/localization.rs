@@ -5,8 +5,8 @@
 
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::localization::{
-    Bounds, Covariance2, FilterConfig, Landmark, LandmarkMap, MotionNoise, ParticleFilter,
-    TeammateBelief, UpdateError,
+    Bounds, CalibrationConfig, Covariance2, FilterConfig, Landmark, LandmarkMap, MotionNoise,
+    ParticleFilter, TeammateBelief, UpdateError,
 };
 use firmware_core::rng::Rng;
 use firmware_core::sensors::{MarkerKind, OdometryDelta, Sighting, SightingTarget};
@@ -657,5 +657,117 @@ fn a_cameras_range_scale_is_learned_from_landmarks() {
             ..config()
         };
         assert!(ParticleFilter::<64>::new_checked(c, 1).is_err(), "{bad}");
+    }
+}
+
+/// The true odometry of the calibration tests: 7 % short, turning 6 % more than reported.
+const TRUE_DISTANCE_SCALE: f32 = 0.93;
+const TRUE_TURN_SCALE: f32 = 1.06;
+
+/// Drives `steps` 10 Hz steps of a loop (about 1.7 m in radius, turning faster and slower by
+/// turns, so it stays in the map), reporting odometry that the true motion scales by the
+/// factors above; sights every landmark within 7 m each step.
+fn drive_biased(
+    filter: &mut ParticleFilter<256>,
+    truth: &mut Pose,
+    now: &mut Instant,
+    steps: usize,
+    rng: &mut Rng,
+    map: &LandmarkMap,
+) {
+    for i in 0..steps {
+        let turn = if (i / 60) % 2 == 0 { 0.035 } else { 0.015 };
+        let reported = OdometryDelta {
+            dx: 0.05,
+            dy: 0.0,
+            dtheta: turn,
+        };
+        *now += Duration::from_millis(100);
+        *truth = step(
+            *truth,
+            &OdometryDelta {
+                dx: TRUE_DISTANCE_SCALE * reported.dx,
+                dy: 0.0,
+                dtheta: TRUE_TURN_SCALE * reported.dtheta,
+            },
+        );
+        filter.predict(&reported).unwrap();
+        for l in map.landmarks() {
+            if (l.position - truth.position()).norm() < 7.0 {
+                let s = sight(
+                    *truth,
+                    l.position,
+                    rng,
+                    SightingTarget::Landmark(l.id),
+                    MarkerKind::Landmark,
+                );
+                let _ = filter.update_landmark(&s, map, *now);
+            }
+        }
+        filter.resample_if_needed();
+    }
+}
+
+fn calibrating() -> FilterConfig {
+    FilterConfig {
+        calibration: CalibrationConfig::SCALES,
+        ..config()
+    }
+}
+
+/// The odometry factors are learned from landmark fixes, over several seeds.
+#[test]
+fn odometry_factors_are_learned_from_landmark_fixes() {
+    let map = map();
+    for seed in 1..=4 {
+        let mut rng = Rng::new(seed);
+        let mut truth = Pose::new(-2.0, -1.0, 0.3);
+        let mut filter = ParticleFilter::<256>::new_checked(calibrating(), seed).unwrap();
+        filter.init_pose(truth, 0.1, 0.05).unwrap();
+        let mut now = Instant::ZERO;
+        drive_biased(&mut filter, &mut truth, &mut now, 1500, &mut rng, &map);
+        let f = filter.odometry_factors();
+        assert!(
+            (f.distance_scale - TRUE_DISTANCE_SCALE).abs() < 0.02
+                && (f.turn_scale - TRUE_TURN_SCALE).abs() < 0.02,
+            "seed {seed}: {f:?}"
+        );
+        assert_eq!(f.drift_rad_per_m, 0.0, "not learned with SCALES");
+        assert!(error(&filter, truth) < 0.15, "{}", error(&filter, truth));
+    }
+}
+
+/// A kidnapping (the robot carried across the map and turned 2 rad, without its odometry knowing)
+/// does not corrupt the learned factors: the recovery's jump is not read as a bias.
+#[test]
+fn a_kidnapping_does_not_corrupt_the_odometry_factors() {
+    let map = map();
+    for seed in 1..=4 {
+        let mut rng = Rng::new(10 + seed);
+        let mut truth = Pose::new(-2.0, -1.0, 0.3);
+        let mut filter = ParticleFilter::<256>::new_checked(calibrating(), seed).unwrap();
+        filter.init_pose(truth, 0.1, 0.05).unwrap();
+        let mut now = Instant::ZERO;
+        drive_biased(&mut filter, &mut truth, &mut now, 1500, &mut rng, &map);
+        let before = filter.odometry_factors();
+        let carried = Pose::new(2.0, -1.5, truth.theta + 2.0);
+        assert!((carried.position() - truth.position()).norm() > 2.0);
+        truth = carried;
+        drive_biased(&mut filter, &mut truth, &mut now, 600, &mut rng, &map);
+        assert!(
+            error(&filter, truth) < 0.15,
+            "recovered: {}",
+            error(&filter, truth)
+        );
+        let after = filter.odometry_factors();
+        assert!(
+            (after.distance_scale - before.distance_scale).abs() < 0.01
+                && (after.turn_scale - before.turn_scale).abs() < 0.01,
+            "seed {seed}: {before:?} -> {after:?}"
+        );
+        assert!(
+            (after.turn_scale - TRUE_TURN_SCALE).abs() < 0.02,
+            "seed {seed}: {after:?}"
+        );
     }
 }

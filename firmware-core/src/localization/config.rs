@@ -1,6 +1,7 @@
 //! How the filter behaves: the odometry and sensor noise models and every other tunable
 //! ([`FilterConfig`]), checked by [`FilterConfig::validate`].
 
+use super::calibration::CalibrationConfig;
 use super::map::Bounds;
 use core::fmt;
 
@@ -48,6 +49,9 @@ pub struct SensorNoise {
     pub range_sigma_m: f32,
     /// Range standard deviation growth per metre of range.
     pub range_sigma_rel: f32,
+    /// Range standard deviation growth per square metre of range (a camera that ranges by a
+    /// marker's apparent size: its range error grows with the square of the range).
+    pub range_sigma_quad: f32,
     /// Bearing standard deviation, radians.
     pub bearing_sigma_rad: f32,
     /// Longest range at which this kind of sighting is trusted, metres; longer ones are
@@ -55,6 +59,17 @@ pub struct SensorNoise {
     ///
     /// [`UpdateError::OutOfRange`]: crate::localization::UpdateError::OutOfRange
     pub max_range_m: f32,
+    /// The correlation time τ of this sensor's error for one target, seconds; 0 turns the
+    /// correction off. A camera misreads a landmark the same way for as long as it sees it from
+    /// about the same place: the share [`Self::correlated_share`] of its variance repeats from
+    /// one sighting to the next, with a correlation `ρ τ / (τ + Δt)` between sightings Δt apart.
+    /// Each sighting's variance is widened by `(1 - ρ) + ρ n`, n the count of recent sightings
+    /// of this target (the same count as [`FilterConfig::teammate_error_time_s`]'s): k sightings
+    /// in quick succession then carry the information of one shared error plus k independent
+    /// ones, not k independent ones (eqs. 3 and 4 assume independent sightings).
+    pub correlation_time_s: f32,
+    /// ρ: the share of the variance that repeats, in [0, 1].
+    pub correlated_share: f32,
 }
 
 impl SensorNoise {
@@ -62,8 +77,11 @@ impl SensorNoise {
         finite_nonneg(&[
             self.range_sigma_m,
             self.range_sigma_rel,
+            self.range_sigma_quad,
             self.bearing_sigma_rad,
+            self.correlation_time_s,
         ]) && self.range_sigma_m > 0.0
+            && (0.0..=1.0).contains(&self.correlated_share)
             && self.bearing_sigma_rad > 0.0
             && self.max_range_m > 0.0
             && !self.max_range_m.is_nan()
@@ -150,6 +168,9 @@ pub struct FilterConfig {
     ///
     /// [`ParticleFilter::range_scale`]: crate::localization::ParticleFilter::range_scale
     pub range_scale_rate: f32,
+    /// Odometry self-calibration: how the distance scale, turn scale and heading drift are
+    /// learned ([`CalibrationConfig::OFF`] by default). See [`crate::localization::OdometryCalibration`].
+    pub calibration: CalibrationConfig,
 }
 
 impl FilterConfig {
@@ -169,20 +190,29 @@ impl FilterConfig {
         landmark: SensorNoise {
             range_sigma_m: 0.05,
             range_sigma_rel: 0.03,
+            range_sigma_quad: 0.0,
             bearing_sigma_rad: 0.05,
             max_range_m: 10.0,
+            correlation_time_s: 0.0,
+            correlated_share: 0.0,
         },
         single_colour: SensorNoise {
             range_sigma_m: 0.05,
             range_sigma_rel: 0.03,
+            range_sigma_quad: 0.0,
             bearing_sigma_rad: 0.05,
             max_range_m: 3.0,
+            correlation_time_s: 0.0,
+            correlated_share: 0.0,
         },
         sequenced_colour: SensorNoise {
             range_sigma_m: 0.05,
             range_sigma_rel: 0.03,
+            range_sigma_quad: 0.0,
             bearing_sigma_rad: 1.0,
             max_range_m: 10.0,
+            correlation_time_s: 0.0,
+            correlated_share: 0.0,
         },
         likelihood_floor: 0.01,
         resample_threshold: 0.5,
@@ -198,6 +228,7 @@ impl FilterConfig {
         validity_horizon_s: 10.0,
         validity_likelihood_rate: 0.1,
         range_scale_rate: 0.0,
+        calibration: CalibrationConfig::OFF,
     };
 
     /// Checks every field.
@@ -262,6 +293,9 @@ impl FilterConfig {
         if !(0.0..1.0).contains(&self.range_scale_rate) {
             return Err(ConfigError::RangeScale);
         }
+        if !self.calibration.is_valid() {
+            return Err(ConfigError::Calibration);
+        }
         Ok(())
     }
 }
@@ -292,6 +326,8 @@ pub enum ConfigError {
     Validity,
     /// The range-scale rate is not in [0, 1).
     RangeScale,
+    /// A calibration prior or wander is negative or not finite.
+    Calibration,
 }
 
 impl fmt::Display for ConfigError {
@@ -308,6 +344,9 @@ impl fmt::Display for ConfigError {
             }
             ConfigError::Validity => "validity parameters must be positive and finite",
             ConfigError::RangeScale => "the range-scale rate must be in [0, 1)",
+            ConfigError::Calibration => {
+                "odometry calibration priors and wander must be finite and non-negative"
+            }
         })
     }
 }

@@ -71,15 +71,20 @@
 //! report the observer to the teammate (each robot uses only what it sees itself).
 
 mod belief;
+mod calibration;
 mod config;
 mod filter;
 mod map;
 
 pub use belief::{BeliefError, BeliefSummary, Covariance2, TeammateBelief, quantize_covariance};
+pub use calibration::{
+    CalibrationConfig, DRIFT_LIMIT, Fix, FixOutcome, GATE, OdometryCalibration, OdometryFactors,
+    SCALE_RANGE,
+};
 pub use config::{ConfigError, FilterConfig, MotionNoise, SensorNoise};
 pub use filter::{
     Estimate, InitError, MAX_COORD_M, MAX_PARTICLES, MAX_SPREAD, MAX_STEP_M, MAX_STEP_RAD,
-    MIN_PARTICLES, ParticleFilter, PredictError, RECENT_TEAMMATES, ResampleOutcome, UpdateError,
-    UpdateReport,
+    MIN_PARTICLES, ParticleFilter, PredictError, RECENT_TARGETS, RECENT_TEAMMATES, ResampleOutcome,
+    UpdateError, UpdateReport,
 };
 pub use map::{Bounds, Landmark, LandmarkMap, MapError};

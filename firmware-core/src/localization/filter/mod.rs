@@ -1,19 +1,21 @@
 //! The particle filter (eqs. 1 to 4 of the paper): static storage, f32, a seeded PRNG of its own.
 
 mod errors;
+mod odometry;
 mod predict;
 mod range_scale;
+mod recent;
 mod recovery;
-mod teammate_use;
 mod update;
 mod validity;
 
 pub use errors::{InitError, MAX_STEP_M, MAX_STEP_RAD, PredictError, UpdateError};
+pub use recent::{RECENT_TARGETS, RECENT_TEAMMATES};
 pub use recovery::ResampleOutcome;
-pub use teammate_use::RECENT_TEAMMATES;
 pub use update::UpdateReport;
 
 use super::belief::Covariance2;
+use super::calibration::OdometryCalibration;
 use super::config::{ConfigError, FilterConfig, finite_nonneg};
 use crate::fastmath;
 use crate::geometry::Pose;
@@ -21,8 +23,8 @@ use crate::inplace::{init_array, init_fields};
 use crate::rng::Rng;
 use crate::time::Instant;
 use core::mem::MaybeUninit;
+use recent::Recent;
 use recovery::SightingGeometry;
-use teammate_use::TeammateUse;
 
 /// The filter's belief, summarized: weighted mean and spread.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -117,8 +119,13 @@ pub struct ParticleFilter<const N: usize> {
     range_scale: f32,
     /// Recent sightings of teammates, counted (see [`FilterConfig::teammate_error_time_s`]),
     /// as of `recent_at_ms` (milliseconds of the filter's clock, wrapping).
-    recent: [TeammateUse; RECENT_TEAMMATES],
-    recent_at_ms: u32,
+    recent: Recent<RECENT_TEAMMATES>,
+    /// Recent sightings of each target, counted (see [`SensorNoise::correlation_time_s`]).
+    ///
+    /// [`SensorNoise::correlation_time_s`]: crate::localization::SensorNoise::correlation_time_s
+    recent_sightings: Recent<RECENT_TARGETS>,
+    /// The odometry's learned factors (see [`Self::odometry_factors`]).
+    calibration: OdometryCalibration,
 }
 
 /// The likelihood a localized filter expects of a sighting (see [`UpdateReport::likelihood`]):
@@ -161,8 +168,9 @@ impl<const N: usize> ParticleFilter<N> {
             last_geometry: None,
             ess: N as f32,
             range_scale: 1.0,
-            recent: [TeammateUse::EMPTY; RECENT_TEAMMATES],
-            recent_at_ms: 0,
+            recent: Recent::EMPTY,
+            recent_sightings: Recent::EMPTY,
+            calibration: OdometryCalibration::new(FilterConfig::DEFAULT.calibration),
         }
     }
 
@@ -202,8 +210,9 @@ impl<const N: usize> ParticleFilter<N> {
             last_geometry = None;
             ess = N as f32;
             range_scale = 1.0;
-            recent = [TeammateUse::EMPTY; RECENT_TEAMMATES];
-            recent_at_ms = 0;
+            recent = Recent::EMPTY;
+            recent_sightings = Recent::EMPTY;
+            calibration = OdometryCalibration::new(config.calibration);
         }))
     }
 
@@ -259,8 +268,9 @@ impl<const N: usize> ParticleFilter<N> {
         self.last_sighting = None;
         self.last_geometry = None;
         self.ess = N as f32;
-        self.recent = [TeammateUse::EMPTY; RECENT_TEAMMATES];
-        self.recent_at_ms = 0;
+        self.recent = Recent::EMPTY;
+        self.recent_sightings = Recent::EMPTY;
+        self.calibration.restart();
     }
 
     /// The effective sample size 1/Σw², in [1, N]: N for equal weights.
@@ -329,6 +339,8 @@ mod tests {
         assert_eq!(size_of::<Particle>(), 24);
         let fixed = size_of::<ParticleFilter<64>>() - 64 * 26;
         assert_eq!(size_of::<ParticleFilter<512>>(), 512 * 26 + fixed);
-        assert!(fixed < 256, "{fixed}");
+        // The fixed part: the configuration, the odometry calibration, the recent-sighting
+        // tables and the recovery state, under half a KiB whatever N.
+        assert!(fixed < 512, "{fixed}");
     }
 }

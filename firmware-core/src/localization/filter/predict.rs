@@ -20,14 +20,22 @@ impl<const N: usize> ParticleFilter<N> {
         if !odometry.is_finite() {
             return Err(PredictError::NonFinite);
         }
-        let (dx, dy, dtheta) = (odometry.dx, odometry.dy, odometry.dtheta);
-        let t2 = dx * dx + dy * dy;
-        if t2 > MAX_STEP_M * MAX_STEP_M || dtheta.abs() > MAX_STEP_RAD {
+        let t2 = odometry.dx * odometry.dx + odometry.dy * odometry.dy;
+        if t2 > MAX_STEP_M * MAX_STEP_M || odometry.dtheta.abs() > MAX_STEP_RAD {
             return Err(PredictError::TooLarge);
         }
-        if t2 == 0.0 && dtheta == 0.0 {
+        if t2 == 0.0 && odometry.dtheta == 0.0 {
             return Ok(());
         }
+        // The step as the learned odometry factors correct it.
+        let calibrated = self.config.calibration.is_on();
+        let step = if calibrated {
+            self.calibration.apply(odometry)
+        } else {
+            *odometry
+        };
+        let (dx, dy, dtheta) = (step.dx, step.dy, step.dtheta);
+        let t2 = dx * dx + dy * dy;
         self.last_geometry = None;
         let t = fastmath::sqrt(t2);
         let r2 = dtheta * dtheta;
@@ -63,6 +71,15 @@ impl<const N: usize> ParticleFilter<N> {
             p.cos = c;
         }
         self.rng = rng;
+        if calibrated {
+            let noise = [
+                sigma_along * sigma_along,
+                sigma_across * sigma_across,
+                sigma_rot * sigma_rot,
+            ];
+            self.calibration
+                .accumulate(odometry, &step, noise, (ux, uy));
+        }
         Ok(())
     }
 }

@@ -126,6 +126,8 @@ impl<const N: usize> ParticleFilter<N> {
             // until the likelihood collapses again, but if the filter is still lost it will,
             // about 1/recovery_alpha_fast updates later.
             self.w_fast = self.w_slow;
+            // The belief jumped: the odometry calibration must not read the jump as a bias.
+            self.calibration.restart();
         }
         self.ess = N as f32;
         ResampleOutcome {

@@ -42,10 +42,21 @@ fn robust_likelihood(d2: f32, floor: f32) -> f32 {
 
 /// Whether a sighting's target is where the map says (a static landmark: the range scale can be
 /// learned from it) or itself uncertain (a teammate).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 enum Target {
     Known,
-    Uncertain,
+    /// A teammate, with its validity q.
+    Uncertain(f32),
+}
+
+impl Target {
+    /// How much a fix from this target is worth to the odometry calibration.
+    fn weight(self) -> f32 {
+        match self {
+            Target::Known => 1.0,
+            Target::Uncertain(q) => q,
+        }
+    }
 }
 
 impl<const N: usize> ParticleFilter<N> {
@@ -140,7 +151,7 @@ impl<const N: usize> ParticleFilter<N> {
         if tau > 0.0
             && let SightingTarget::Robot(id) = sighting.target
         {
-            let n = self.count_teammate_use(id.0, now, tau);
+            let n = self.recent.count(u16::from(id.0), now, |_| tau);
             cov.xx *= n;
             cov.xy *= n;
             cov.yy *= n;
@@ -151,7 +162,7 @@ impl<const N: usize> ParticleFilter<N> {
             cov,
             &noise,
             bearing,
-            Target::Uncertain,
+            Target::Uncertain(belief.validity),
             now,
         )
     }
@@ -194,12 +205,16 @@ impl<const N: usize> ParticleFilter<N> {
         if sighting.range_m / self.range_scale > noise.max_range_m {
             return Err(UpdateError::OutOfRange);
         }
-        if kind == Target::Known {
+        if matches!(kind, Target::Known) {
             self.learn_range_scale(sighting.range_m, target);
         }
         let range = sighting.range_m / self.range_scale;
-        let sigma_r = noise.range_sigma_m + noise.range_sigma_rel * range;
-        let var_r = sigma_r * sigma_r;
+        let sigma_r =
+            noise.range_sigma_m + (noise.range_sigma_rel + noise.range_sigma_quad * range) * range;
+        // The camera's error repeats from one sighting of this target to the next: its shared
+        // part counts once per correlation time.
+        let repeat = self.sensor_repeat(sighting, noise, now);
+        let var_r = sigma_r * sigma_r * repeat;
         let (tx, ty) = (target.x, target.y);
         let report = match bearing {
             Some(b) => {
@@ -216,7 +231,7 @@ impl<const N: usize> ParticleFilter<N> {
                 let cross = (cov.yy - cov.xx) * ux * uy + cov.xy * (ux * ux - uy * uy);
                 let sigma_b = range * noise.bearing_sigma_rad;
                 let s11 = var_r + along;
-                let s22 = sigma_b * sigma_b + across;
+                let s22 = sigma_b * sigma_b * repeat + across;
                 let s12 = cross;
                 let det = fastmath::max(s11 * s22 - s12 * s12, 1e-12);
                 let (i11, i12, i22) = (s22 / det, -s12 / det, s11 / det);
@@ -246,6 +261,7 @@ impl<const N: usize> ParticleFilter<N> {
             }
         };
         self.last_sighting = Some(now);
+        self.take_fix(kind.weight());
         self.last_geometry = Some(SightingGeometry {
             target,
             target_sigma: fastmath::sqrt(fastmath::max(cov.max_eigenvalue(), 0.0)),
@@ -254,6 +270,31 @@ impl<const N: usize> ParticleFilter<N> {
             bearing: bearing.map(|b| (b, noise.bearing_sigma_rad)),
         });
         Ok(report)
+    }
+
+    /// The factor `(1 - ρ) + ρ·n` that widens the camera's variance for a sighting of a target
+    /// seen n times recently ([`SensorNoise::correlation_time_s`], ρ its
+    /// [`SensorNoise::correlated_share`]); 1 when the correlation is off.
+    fn sensor_repeat(&mut self, sighting: &Sighting, noise: &SensorNoise, now: Instant) -> f32 {
+        let rho = noise.correlated_share;
+        if !(noise.correlation_time_s > 0.0 && rho > 0.0) {
+            return 1.0;
+        }
+        let key = match (sighting.target, sighting.kind) {
+            (SightingTarget::Landmark(id), _) => u16::from(id),
+            (SightingTarget::Robot(id), MarkerKind::SequencedColour) => 0x200 | u16::from(id.0),
+            (SightingTarget::Robot(id), _) => 0x100 | u16::from(id.0),
+        };
+        let c = &self.config;
+        let taus = [
+            c.landmark.correlation_time_s,
+            c.single_colour.correlation_time_s,
+            c.sequenced_colour.correlation_time_s,
+        ];
+        let n = self.recent_sightings.count(key, now, |k| {
+            taus.get(usize::from(k >> 8)).copied().unwrap_or(0.0)
+        });
+        (1.0 - rho) + rho * n
     }
 
     /// Multiplies every weight by the robust likelihood of its squared Mahalanobis distance
