@@ -39,14 +39,21 @@ mod data;
 mod model;
 mod odometer;
 mod replay;
+mod report;
+mod residuals;
 mod score;
 mod truth;
 
 pub use data::{Dataset, RobotData, depth_to_range, load};
-pub use model::filter_config;
+pub use model::{CALIBRATION, MEASURED, Measured, filter_config};
 pub use replay::{
     Mode, RANGE_SCALE_RATE, ReplayConfig, ReplayResult, RobotResult, TraceRow, replay,
 };
+pub use report::{
+    README_BEGIN, README_END, TARGETS, choice_score, headline, readme_tables, replay_seeds, round4,
+    seeds_json, with_tables,
+};
+pub use residuals::{Residuals, measure as measure_residuals};
 pub use score::{Figures, Span};
 
 /// Robots in the dataset.
@@ -80,13 +87,69 @@ pub struct Args {
     /// actuation latency; 0 by default).
     #[arg(long, default_value_t = 0)]
     pub command_delay_ms: u32,
+    /// The odometry: calibrated online, distance and turn scales (the default), those and the
+    /// heading drift, or as reported.
+    #[arg(long, value_enum, default_value_t = Odometry::Learned)]
+    pub odometry: Odometry,
     /// The correlation time of a teammate's belief error, seconds
     /// (`FilterConfig::teammate_error_time_s`; 0, off, by default).
     #[arg(long, default_value_t = 0.0)]
     pub teammate_error_time_s: f32,
+    /// Print the odometry's and cameras' residuals against Vicon instead of replaying, over
+    /// the whole run and each half: the measurements the replay's noise model is built from.
+    #[arg(long)]
+    pub residuals: bool,
+    /// Replay this many seeds, from `--seed` on, and print (or write, `--json-out`) their
+    /// figures: means, spreads and every seed's.
+    #[arg(long, default_value_t = 1)]
+    pub seeds: u64,
+    /// Also replay the alternatives the defaults were chosen against (raw odometry, the heading
+    /// drift learned, the teammate error time, 512 particles) over the same seeds.
+    #[arg(long)]
+    pub compare: bool,
+    /// Write the figures of `--seeds` to this file (the checked-in one is
+    /// `host-sim/expected/mrclam.json`).
+    #[arg(long)]
+    pub json_out: Option<std::path::PathBuf>,
+    /// Regenerate this README's MRCLAM section from the figures.
+    #[arg(long)]
+    pub readme: Option<std::path::PathBuf>,
+    /// Take the figures from this file instead of replaying (with `--readme`).
+    #[arg(long)]
+    pub figures: Option<std::path::PathBuf>,
     /// Also write every robot's error at every scored tick to this CSV file, both modes.
     #[arg(long)]
     pub trace_csv: Option<std::path::PathBuf>,
+}
+
+/// How the filters treat their odometry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Odometry {
+    /// Distance and turn scales learned online ([`model::CALIBRATION`]).
+    Learned,
+    /// Those and the heading drift per metre ([`model::CALIBRATION_WITH_DRIFT`]).
+    LearnedWithDrift,
+    /// As reported ([`firmware_core::localization::CalibrationConfig::OFF`]).
+    Raw,
+}
+
+impl Odometry {
+    /// The filters' calibration configuration.
+    pub fn calibration(self) -> firmware_core::localization::CalibrationConfig {
+        match self {
+            Odometry::Learned => CALIBRATION,
+            Odometry::LearnedWithDrift => model::CALIBRATION_WITH_DRIFT,
+            Odometry::Raw => firmware_core::localization::CalibrationConfig::OFF,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Odometry::Learned => "learned",
+            Odometry::LearnedWithDrift => "learned_with_drift",
+            Odometry::Raw => "raw",
+        }
+    }
 }
 
 /// How the filters treat their cameras' range scale.
@@ -98,128 +161,202 @@ pub enum RangeScale {
     Fixed,
 }
 
-fn json_figures(f: &Figures) -> serde_json::Value {
+/// The replay configuration the arguments ask for, in `mode`.
+pub fn config_of(args: &Args, mode: Mode) -> ReplayConfig {
+    ReplayConfig {
+        mode,
+        particles: args.particles,
+        seed: args.seed,
+        range_only: args.range_only,
+        raw_range: args.raw_range,
+        learn_range_scale: args.range_scale == RangeScale::Learned,
+        command_delay_us: i64::from(args.command_delay_ms) * 1000,
+        teammate_error_time_s: args.teammate_error_time_s,
+        calibration: args.odometry.calibration(),
+        trace: args.trace_csv.is_some(),
+    }
+}
+
+/// What the arguments set, for the JSON.
+fn settings(args: &Args) -> serde_json::Value {
     serde_json::json!({
-        "rmse_m": round4(f.rmse_m),
-        "dead_reckoning_rmse_m": round4(f.dead_reckoning_rmse_m),
-        "oracle_rmse_m": round4(f.oracle_rmse_m),
-        "samples": f.samples,
-    })
-}
-
-fn json_result(r: &ReplayResult) -> serde_json::Value {
-    let robots: Vec<serde_json::Value> = r
-        .robots
-        .iter()
-        .map(|x| {
-            let w = x.figures(Span::Whole);
-            let mut spans = serde_json::Map::new();
-            for s in Span::ALL {
-                spans.insert(s.name().into(), json_figures(x.figures(s)));
-            }
-            serde_json::json!({
-                "robot": x.robot,
-                "role": if x.independent { "independent" } else { "dependent" },
-                "rmse_m": round4(w.rmse_m),
-                "dead_reckoning_rmse_m": round4(w.dead_reckoning_rmse_m),
-                "samples": w.samples,
-                "sightings_used": x.sightings_used,
-                "resamples": x.resamples,
-                "injected": x.injected,
-                "range_scale": round4(x.range_scale),
-                "spans": spans,
-            })
-        })
-        .collect();
-    serde_json::json!({
-        "robots": robots,
-        "independent_max_rmse_m": round4(r.independent_max_rmse_m(Span::Whole)),
-        "dependent_mean_rmse_m": round4(r.dependent_mean_rmse_m(Span::Whole)),
-        "frames_accepted": r.frames_accepted,
-    })
-}
-
-fn write_trace(path: &std::path::Path, traces: &[(Mode, Vec<TraceRow>)]) -> anyhow::Result<()> {
-    use std::io::Write;
-    let file =
-        std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    writeln!(
-        w,
-        "mode,t_s,robot,error_m,oracle_error_m,since_sighting_s,validity,sigma_m,heading_error_rad"
-    )?;
-    for (mode, rows) in traces {
-        for r in rows {
-            writeln!(
-                w,
-                "{},{:.1},{},{:.4},{:.4},{:.2},{:.4},{:.4},{:.4}",
-                mode.name(),
-                r.t_s,
-                r.robot,
-                r.error_m,
-                r.oracle_error_m,
-                r.since_sighting_s,
-                r.validity,
-                r.sigma_m,
-                r.heading_error_rad
-            )?;
-        }
-    }
-    w.flush()?;
-    Ok(())
-}
-
-fn round4(x: f64) -> f64 {
-    (x * 1e4).round() / 1e4
-}
-
-/// Runs the replay in both modes and prints one JSON line.
-///
-/// # Errors
-/// Missing or malformed dataset files, or an unsupported particle count.
-pub fn run(args: &Args) -> anyhow::Result<()> {
-    let data = load(&args.dir).with_context(|| format!("loading {}", args.dir.display()))?;
-    let mut modes = serde_json::Map::new();
-    let mut traces = Vec::new();
-    for mode in Mode::ALL {
-        let config = ReplayConfig {
-            mode,
-            particles: args.particles,
-            seed: args.seed,
-            range_only: args.range_only,
-            raw_range: args.raw_range,
-            learn_range_scale: args.range_scale == RangeScale::Learned,
-            command_delay_us: i64::from(args.command_delay_ms) * 1000,
-            teammate_error_time_s: args.teammate_error_time_s,
-            trace: args.trace_csv.is_some(),
-        };
-        let result = replay(&data, &config)?;
-        modes.insert(mode.name().into(), json_result(&result));
-        traces.push((mode, result.trace));
-    }
-    if let Some(path) = &args.trace_csv {
-        write_trace(path, &traces)?;
-    }
-    let evaluation = "10 Hz ticks from the first odometry record to the last, position error against \
-         linearly interpolated Vicon truth, ticks in ground-truth gaps over 0.5 s skipped, no \
-         warm-up excluded; every filter starts from the ground-truth pose with 0.1 m / 0.1 rad \
-         spread, dead reckoning from the same pose";
-    let line = serde_json::json!({
-        "dataset": args.dir.display().to_string(),
-        "particles": args.particles,
-        "seed": args.seed,
         "teammate_markers": if args.range_only { "range_only" } else { "range_bearing" },
         "ranges": if args.raw_range { "as recorded" } else { "recorded depth / cos(bearing)" },
         "range_scale": match args.range_scale {
             RangeScale::Learned => "learned from landmarks",
             RangeScale::Fixed => "fixed at 1",
         },
+        "odometry": args.odometry.name(),
         "command_delay_ms": args.command_delay_ms,
         "teammate_error_time_s": args.teammate_error_time_s,
+    })
+}
+
+const EVALUATION: &str = "10 Hz ticks from the first odometry record to the last, position error \
+     against linearly interpolated Vicon truth, ticks in ground-truth gaps over 0.5 s skipped, \
+     no warm-up excluded; every filter starts from the ground-truth pose with 0.1 m / 0.1 rad \
+     spread, dead reckoning from the same pose; the oracle is dead reckoning restarted from the \
+     true pose at every sighting the filter used; halves split at the middle of the run, the \
+     filter running through both";
+
+/// Runs the replay in both modes and prints one JSON line; or, with `--residuals`, the
+/// measurements against Vicon; or, with `--seeds`, `--json-out` or `--readme`, the figures over
+/// many seeds.
+///
+/// # Errors
+/// Missing or malformed dataset files, an unsupported particle count, or files that cannot be
+/// read or written.
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    if let (Some(path), Some(readme)) = (&args.figures, &args.readme) {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let figures: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        return write_readme(readme, &figures);
+    }
+    let data = load(&args.dir).with_context(|| format!("loading {}", args.dir.display()))?;
+    if args.residuals {
+        let spans: Vec<Residuals> = Span::ALL
+            .iter()
+            .map(|&s| measure_residuals(&data, s, args.raw_range))
+            .collect();
+        println!("{}", serde_json::to_string(&spans)?);
+        return Ok(());
+    }
+    if args.seeds > 1 || args.json_out.is_some() || args.readme.is_some() {
+        let figures = many_seeds(args, &data)?;
+        let text = serde_json::to_string_pretty(&figures)? + "\n";
+        match &args.json_out {
+            Some(path) => std::fs::write(path, &text)
+                .with_context(|| format!("writing {}", path.display()))?,
+            None => print!("{text}"),
+        }
+        if let Some(readme) = &args.readme {
+            write_readme(readme, &figures)?;
+        }
+        return Ok(());
+    }
+    let mut modes = serde_json::Map::new();
+    let mut traces = Vec::new();
+    for mode in Mode::ALL {
+        let result = replay(&data, &config_of(args, mode))?;
+        modes.insert(mode.name().into(), report::json_result(&result));
+        traces.push((mode, result.trace));
+    }
+    if let Some(path) = &args.trace_csv {
+        report::write_trace(path, &traces)?;
+    }
+    let mut line = serde_json::json!({
+        "dataset": args.dir.display().to_string(),
+        "particles": args.particles,
+        "seed": args.seed,
         "misreads_dropped": data.misreads,
-        "evaluation": evaluation,
+        "evaluation": EVALUATION,
         "modes": modes,
     });
+    if let (Some(l), serde_json::Value::Object(s)) = (line.as_object_mut(), settings(args)) {
+        l.extend(s);
+    }
     println!("{line}");
     Ok(())
+}
+
+fn write_readme(path: &std::path::Path, figures: &serde_json::Value) -> anyhow::Result<()> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let updated = with_tables(&text, &readme_tables(figures)?)?;
+    std::fs::write(path, updated).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The figures over `--seeds` seeds: the configuration the arguments give, and with
+/// `--compare` the alternatives, each scored on the first half ([`choice_score`]).
+fn many_seeds(args: &Args, data: &Dataset) -> anyhow::Result<serde_json::Value> {
+    let seeds: Vec<u64> = (args.seed..args.seed + args.seeds.max(1)).collect();
+    let vicon = measure_residuals(data, Span::Whole, args.raw_range);
+    let base = config_of(args, Mode::Paper);
+    let default = seeds_json(
+        &replay_seeds(
+            data,
+            &ReplayConfig {
+                trace: false,
+                ..base
+            },
+            &seeds,
+        )?,
+        &vicon,
+    );
+    let mut alternatives = Vec::new();
+    if args.compare {
+        let mut candidates: Vec<(String, ReplayConfig)> = vec![
+            ("the defaults".into(), base),
+            (
+                "odometry as reported (`--odometry raw`)".into(),
+                ReplayConfig {
+                    calibration: Odometry::Raw.calibration(),
+                    ..base
+                },
+            ),
+            (
+                "heading drift learned too (`--odometry learned-with-drift`)".into(),
+                ReplayConfig {
+                    calibration: Odometry::LearnedWithDrift.calibration(),
+                    ..base
+                },
+            ),
+            (
+                "teammate error time 10 s (`--teammate-error-time-s 10`)".into(),
+                ReplayConfig {
+                    teammate_error_time_s: 10.0,
+                    ..base
+                },
+            ),
+        ];
+        if args.particles != 512 {
+            candidates.push((
+                "512 particles (`--particles 512`)".into(),
+                ReplayConfig {
+                    particles: 512,
+                    ..base
+                },
+            ));
+        }
+        for (name, config) in candidates {
+            let summary = if name == "the defaults" {
+                default.clone()
+            } else {
+                seeds_json(
+                    &replay_seeds(
+                        data,
+                        &ReplayConfig {
+                            trace: false,
+                            ..config
+                        },
+                        &seeds,
+                    )?,
+                    &vicon,
+                )
+            };
+            let first = headline(&summary, Span::FirstHalf)?;
+            alternatives.push(serde_json::json!({
+                "name": name,
+                "first_half": first,
+                "whole": headline(&summary, Span::Whole)?,
+                "second_half": headline(&summary, Span::SecondHalf)?,
+                "score": round4(choice_score(&first)),
+            }));
+        }
+    }
+    let mut out = serde_json::json!({
+        "dataset": args.dir.file_name().map(|n| n.to_string_lossy().into_owned()),
+        "particles": args.particles,
+        "seeds": seeds,
+        "evaluation": EVALUATION,
+        "targets_m": TARGETS,
+        "default": default,
+        "alternatives": alternatives,
+    });
+    if let (Some(o), serde_json::Value::Object(s)) = (out.as_object_mut(), settings(args)) {
+        o.extend(s);
+    }
+    Ok(out)
 }

@@ -10,7 +10,8 @@ use super::{INDEPENDENT, ROBOTS};
 use anyhow::{Context, bail};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::localization::{
-    Bounds, FilterConfig, Landmark, LandmarkMap, ParticleFilter, TeammateBelief,
+    Bounds, CalibrationConfig, FilterConfig, Landmark, LandmarkMap, OdometryFactors,
+    ParticleFilter, TeammateBelief,
 };
 use firmware_core::sensors::{MarkerKind, Sighting, SightingTarget};
 use firmware_core::time::Instant;
@@ -79,6 +80,8 @@ pub struct ReplayConfig {
     /// within about this many seconds are together trusted as one of its beliefs, not as
     /// independent evidence; 0 turns it off.
     pub teammate_error_time_s: f32,
+    /// How the filters calibrate their odometry ([`CalibrationConfig::OFF`]: not at all).
+    pub calibration: CalibrationConfig,
     /// Keep every robot's error at every scored tick ([`ReplayResult::trace`]).
     pub trace: bool,
 }
@@ -121,6 +124,12 @@ pub struct RobotResult {
     pub injected: usize,
     /// The range scale the filter learned by the end (1 if it learned none).
     pub range_scale: f64,
+    /// The odometry factors the filter learned by the end.
+    pub odometry: OdometryFactors,
+    /// Their σ, as the filter believes them.
+    pub odometry_sigma: [f32; 3],
+    /// Segments the calibration learned from, and rejected.
+    pub calibration_segments: (u16, u16),
 }
 
 impl RobotResult {
@@ -190,7 +199,7 @@ fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Re
         bail!("expected {ROBOTS} robots");
     }
     let map = landmark_map(data)?;
-    let mut fc = filter_config(room_bounds(data));
+    let mut fc = filter_config(room_bounds(data), config.calibration);
     if config.learn_range_scale {
         fc.range_scale_rate = RANGE_SCALE_RATE;
     }
@@ -478,6 +487,9 @@ impl<'a, const N: usize> Team<'a, N> {
                 resamples: m.resamples,
                 injected: m.injected,
                 range_scale: f64::from(m.filter.range_scale()),
+                odometry: m.filter.odometry_factors(),
+                odometry_sigma: m.filter.calibration().sigma(),
+                calibration_segments: m.filter.calibration().segments(),
             })
             .collect();
         ReplayResult {
