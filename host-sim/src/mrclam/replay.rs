@@ -336,7 +336,7 @@ impl<'a, const N: usize> Team<'a, N> {
             members.push(Member {
                 filter,
                 odometer: Odometer::new(&robot.odometry, 0, (x, y, th), config.command_delay_us),
-                link: Link::new(&key, RobotId(i as u8 + 1), 0),
+                link: Link::new(&key, RobotId(i as u8 + 1)),
                 beliefs: [None; ROBOTS],
                 score: Score::new(t_end),
                 used: 0,
@@ -396,12 +396,9 @@ impl<'a, const N: usize> Team<'a, N> {
         let now = Instant::from_micros(t);
         let m = &mut self.members[i];
         m.predict(t)?;
-        let message = Message::Pose(
-            m.filter
-                .summary(now)
-                .to_broadcast(Slot((t / SLOT_US) as u32), Alpha::ZERO)?,
-        );
-        let frame = m.link.encode(&message, &mut self.wire)?.to_vec();
+        let message = Message::Pose(m.filter.summary(now).to_broadcast(Alpha::ZERO)?);
+        let slot = Slot((t / SLOT_US) as u32);
+        let frame = m.link.encode(slot, &message, &mut self.wire)?.to_vec();
         for j in (0..ROBOTS).filter(|&j| j != i) {
             let receiver = &mut self.members[j];
             if let Ok(received) = receiver.link.accept(&frame)

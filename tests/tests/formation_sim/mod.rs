@@ -10,7 +10,7 @@ use firmware_core::formation::{Operator, Output, Protocol};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::rng::Rng;
 use firmware_core::time::Instant;
-use protocol::{Alpha, Message, RobotId, Validity};
+use protocol::{Alpha, Frame, Stamp, Validity};
 
 pub struct Bot {
     pub protocol: Protocol,
@@ -29,10 +29,15 @@ pub struct Sim {
     pub rng: Rng,
     pub now_us: i64,
     pub dt_us: i64,
-    air: Vec<(usize, RobotId, Message)>,
+    air: Vec<(usize, Frame)>,
     pub frames_sent: u64,
     pub frames_lost: u64,
+    /// A faulty member: rewrites (or adds to, or drops) what bot `i` sends at `now_us`.
+    pub tamper: Option<Tamper>,
 }
+
+/// `(bot, now_us, its frames of this step)`: what a faulty member does to its own frames.
+pub type Tamper = Box<dyn FnMut(usize, i64, &mut Vec<Frame>)>;
 
 impl Sim {
     pub fn new(loss: f32, seed: u64, dt_ms: i64) -> Self {
@@ -45,6 +50,7 @@ impl Sim {
             air: Vec::new(),
             frames_sent: 0,
             frames_lost: 0,
+            tamper: None,
         }
     }
 
@@ -78,7 +84,7 @@ impl Sim {
             }
             let now = self.local_now(i);
             let mut inbox = Vec::new();
-            for (from, id, m) in &air {
+            for (from, frame) in &air {
                 if *from == i {
                     continue;
                 }
@@ -86,7 +92,7 @@ impl Sim {
                     self.frames_lost += 1;
                     continue;
                 }
-                inbox.push((*id, m.clone()));
+                inbox.push(frame.clone());
             }
             let b = &mut self.bots[i];
             let obs = Observation::at(b.pose, b.q);
@@ -100,11 +106,27 @@ impl Sim {
                 b.pose.y += mv.y;
                 b.pose.theta = goal.theta;
             }
-            for m in out.send.iter() {
-                next.push((i, out.id, m.clone()));
-                self.frames_sent += 1;
-            }
+            // The link would stamp and authenticate each frame; the protocol reads the stamp's
+            // slot and the sender.
+            let mut frames: Vec<Frame> = out
+                .send
+                .iter()
+                .enumerate()
+                .map(|(index, message)| Frame {
+                    sender: out.id,
+                    stamp: Stamp {
+                        slot: out.slot,
+                        index: index as u8,
+                    },
+                    message: message.clone(),
+                })
+                .collect();
             b.last = Some(out);
+            if let Some(tamper) = self.tamper.as_mut() {
+                tamper(i, self.now_us, &mut frames);
+            }
+            self.frames_sent += frames.len() as u64;
+            next.extend(frames.into_iter().map(|f| (i, f)));
         }
         self.air = next;
         self.now_us += self.dt_us;
