@@ -45,7 +45,7 @@ mod score;
 mod truth;
 
 pub use data::{Dataset, RobotData, depth_to_range, load};
-pub use model::{CALIBRATION, MEASURED, Measured, filter_config};
+pub use model::{CALIBRATION, CALIBRATION_WITH_DRIFT, MEASURED, Measured, filter_config};
 pub use replay::{
     Mode, RANGE_SCALE_RATE, ReplayConfig, ReplayResult, RobotResult, TraceRow, replay,
 };
@@ -125,9 +125,9 @@ pub struct Args {
 /// How the filters treat their odometry.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Odometry {
-    /// Distance and turn scales learned online ([`model::CALIBRATION`]).
+    /// Distance and turn scales learned online ([`CALIBRATION`]).
     Learned,
-    /// Those and the heading drift per metre ([`model::CALIBRATION_WITH_DRIFT`]).
+    /// Those and the heading drift per metre ([`CALIBRATION_WITH_DRIFT`]).
     LearnedWithDrift,
     /// As reported ([`firmware_core::localization::CalibrationConfig::OFF`]).
     Raw,
@@ -138,7 +138,7 @@ impl Odometry {
     pub fn calibration(self) -> firmware_core::localization::CalibrationConfig {
         match self {
             Odometry::Learned => CALIBRATION,
-            Odometry::LearnedWithDrift => model::CALIBRATION_WITH_DRIFT,
+            Odometry::LearnedWithDrift => CALIBRATION_WITH_DRIFT,
             Odometry::Raw => firmware_core::localization::CalibrationConfig::OFF,
         }
     }
