@@ -2,10 +2,13 @@
 //! modules, and the integration tests call them directly.
 
 pub mod bench;
+pub mod mcap_export;
 pub mod mrclam;
 pub mod paper;
 pub mod plot;
+pub mod replay;
 pub mod run;
 pub mod scenario;
 pub mod sim;
+pub mod sweep;
 pub mod world;
