@@ -9,11 +9,12 @@
 //! from one seeded stream per robot and purpose, so a run is the same bytes whatever the number
 //! of threads.
 
+pub mod diagnosis;
 pub mod metrics;
 pub mod recording;
 pub mod robot;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use firmware_core::formation::{Factor, Formation};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::time::Instant;
@@ -21,7 +22,7 @@ use protocol::{Alpha, RobotId, Role, Shape, Validity};
 use rayon::prelude::*;
 
 use crate::scenario::{
-    FaultKind, LocalizationSpec, Mode, ObstacleSpec, RoleSpec, Scenario, Trigger,
+    FaultKind, LocalizationSpec, Mode, ObstacleSpec, Placer, RoleSpec, Scenario, Trigger,
 };
 use crate::with_runner;
 use crate::world::World;
@@ -70,6 +71,7 @@ pub struct Simulation {
     pub metrics: Metrics,
     faults_done: Vec<bool>,
     waypoints: Vec<Vec2>,
+    goals: Vec<Option<P2>>,
     /// Record trajectories and per-step series (off for benchmarks).
     pub record: bool,
     /// What replays need, while `record` is on.
@@ -155,68 +157,29 @@ impl Simulation {
         let mut place_noise = Noise::new(seed, usize::MAX >> 8, 7);
         let mut bodies: Vec<Body> = Vec::new();
         let mut setups: Vec<RobotSetup> = Vec::new();
+        let mut goals: Vec<Option<P2>> = Vec::new();
         let mut next_id: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
-        let mut placed: std::collections::HashMap<(i64, i64), Vec<usize>> =
-            std::collections::HashMap::new();
-        for spec in &scenario.robots {
+        let largest_radius = scenario
+            .robots
+            .iter()
+            .map(|r| r.body.spec(&r.body_overrides).radius)
+            .fold(0.0, f64::max);
+        let mut placer = Placer::new(&obstacles, largest_radius, seed);
+        for (entry, spec) in scenario.robots.iter().enumerate() {
             for k in 0..spec.count {
                 let index = setups.len();
                 let body_spec = spec.body.spec(&spec.body_overrides);
-                let (position, theta) = match (spec.start, spec.region) {
-                    (Some(s), _) => (P2::new(s.x, s.y), s.theta_deg.to_radians()),
-                    (None, Some(region)) => {
-                        let mut found = None;
-                        for _ in 0..10_000 {
-                            let p = P2::new(
-                                place_noise.range(region.x[0], region.x[1]),
-                                place_noise.range(region.y[0], region.y[1]),
-                            );
-                            // Bodies are at most 5 m across: only the placed ones in nearby cells matter.
-                            let (cx, cy) = ((p.x / 2.0).floor() as i64, (p.y / 2.0).floor() as i64);
-                            let clear_of_bodies = (-3..=3).all(|dx| {
-                                (-3..=3).all(|dy| {
-                                    placed.get(&(cx + dx, cy + dy)).is_none_or(
-                                        |near: &Vec<usize>| {
-                                            near.iter().all(|&j| {
-                                                let b: &Body = &bodies[j];
-                                                b.position.dist(p)
-                                                    > b.spec.radius + body_spec.radius + 0.1
-                                            })
-                                        },
-                                    )
-                                })
-                            });
-                            let clear_of_obstacles = obstacles
-                                .iter()
-                                .all(|o| o.distance(p) > body_spec.radius + 0.1);
-                            if clear_of_bodies && clear_of_obstacles {
-                                found = Some(p);
-                                break;
-                            }
-                        }
-                        let p = found.with_context(|| {
-                            format!("robot {} does not fit in its region", spec.name)
-                        })?;
-                        (
-                            p,
-                            place_noise.range(-std::f64::consts::PI, std::f64::consts::PI),
-                        )
-                    }
-                    (None, None) => bail!("robot {} has no start", spec.name),
-                };
-                placed
-                    .entry((
-                        (position.x / 2.0).floor() as i64,
-                        (position.y / 2.0).floor() as i64,
-                    ))
-                    .or_default()
-                    .push(bodies.len());
-                bodies.push(Body::new(body_spec, position, theta));
                 let name = if spec.count > 1 {
                     format!("{}{}", spec.name, k + 1)
                 } else {
                     spec.name.clone()
                 };
+                let placed = placer
+                    .place(entry, spec, k, &name, body_spec.radius, &mut place_noise)
+                    .map_err(|e| scenario.error(e))?;
+                let (position, theta) = (placed.position, placed.theta);
+                goals.push(placed.goal);
+                bodies.push(Body::new(body_spec, position, theta));
                 let team = spec.team;
                 let id_in_team = *next_id.entry(team).and_modify(|n| *n += 1).or_insert(0);
                 setups.push(RobotSetup {
@@ -367,6 +330,7 @@ impl Simulation {
             metrics: Metrics::default(),
             faults_done,
             waypoints,
+            goals,
             record: true,
             recording: recording::Recording::default(),
         })
@@ -509,7 +473,7 @@ impl Simulation {
                 (e.switched, "formation switch took effect"),
                 (e.passage_ahead, "saw a narrow passage ahead"),
                 (e.passage_cleared, "last through the passage"),
-                (lost, "lost: stops and looks round"),
+                (lost, "lost: goes looking"),
                 (found, "found itself again"),
             ] {
                 if happened {
@@ -606,13 +570,8 @@ impl Simulation {
         }
         if self.scenario.mode == Mode::Goals {
             if self.physics_step == self.control_every {
-                for (robot, spec) in self.robots.iter_mut().zip(
-                    self.scenario
-                        .robots
-                        .iter()
-                        .flat_map(|s| std::iter::repeat_n(s, s.count)),
-                ) {
-                    if let Some(g) = spec.goal {
+                for (robot, goal) in self.robots.iter_mut().zip(&self.goals) {
+                    if let Some(g) = *goal {
                         with_runner!(&mut robot.runner, r => r.controller.set_goal(Vec2::new(g.x as f32, g.y as f32)));
                     }
                 }
@@ -666,30 +625,54 @@ impl Simulation {
                 Formation::new(shape, members, step.scale as f32)
             }
         };
+        // Scenario validation makes sure every team can take every formation of the sequence;
+        // should the firmware still refuse, the refusal is an event of the run, not a silence.
+        let mut refused = Vec::new();
         if next == 0 {
-            let members: Vec<usize> = (0..team_count).map(members_of).collect();
+            // Every robot starts in the first formation at boot, custom offsets included.
+            let formations: Vec<_> = (0..team_count)
+                .map(|t| formation_for(members_of(t)))
+                .collect();
             for robot in &mut self.robots {
                 let alive = self.world.bodies[robot.index].alive;
                 let speed = robot.route_speed as f32;
                 let waypoints = &self.waypoints;
-                let n = members[robot.team];
-                with_runner!(&mut robot.runner, r => {
-                    if alive {
-                        let _ = r.controller.start_formation(shape, n, step.scale as f32, heading, eps);
-                        if !waypoints.is_empty() {
-                            let _ = r.controller.start_route(waypoints, speed);
+                let started = match &formations[robot.team] {
+                    Ok(f) if alive => with_runner!(&mut robot.runner, r => {
+                        let started = r.controller.start_in(f, heading, eps);
+                        if started.is_ok() && !waypoints.is_empty() {
+                            r.controller.start_route(waypoints, speed)
+                        } else {
+                            started
                         }
-                    }
-                });
+                    })
+                    .map_err(|e| e.to_string()),
+                    Ok(_) => Ok(()),
+                    Err(e) => Err(e.to_string()),
+                };
+                if let Err(e) = started {
+                    refused.push((robot.name.clone(), e));
+                }
             }
         } else {
             for team in 0..team_count {
-                let (Some(l), Ok(f)) = (self.leader_of(team), formation_for(members_of(team)))
-                else {
+                let Some(l) = self.leader_of(team) else {
                     continue;
                 };
-                with_runner!(&mut self.robots[l].runner, r => { let _ = r.controller.command_formation(now, &f, heading, eps); });
+                let commanded = formation_for(members_of(team))
+                    .map_err(|e| e.to_string())
+                    .and_then(|f| {
+                        with_runner!(&mut self.robots[l].runner, r => r.controller.command_formation(now, &f, heading, eps))
+                            .map_err(|e| e.to_string())
+                    });
+                if let Err(e) = commanded {
+                    refused.push((self.robots[l].name.clone(), e));
+                }
             }
+        }
+        for (who, e) in refused {
+            self.metrics
+                .event(t, &who, &format!("the firmware refused {shape:?}: {e}"));
         }
         self.phase = Phase::Step(next);
         self.converged_since = None;
@@ -749,5 +732,10 @@ impl Simulation {
     /// The formation's waypoints.
     pub fn waypoints(&self) -> &[Vec2] {
         &self.waypoints
+    }
+
+    /// Each robot's goal in `mode = "goals"`, by world index.
+    pub fn goals(&self) -> &[Option<P2>] {
+        &self.goals
     }
 }

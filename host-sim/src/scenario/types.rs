@@ -1,16 +1,8 @@
-//! Scenario files (TOML, in `scenarios/`): who is in the team, where they start, which
-//! formations they take and what triggers each switch, where they travel, what stands in the
-//! way, the radio, the faults, and when to stop.
-//!
-//! Unknown keys are errors, and every error names the file, line and field: a scenario that
-//! says something the simulator does not understand must not run silently without it.
+//! The scenario file's types, as serde reads them: every field, its unit and its default.
 
-use std::path::Path;
-
-use anyhow::{Context, bail};
-pub use protocol::Shape;
 use serde::{Deserialize, Serialize};
 
+use super::{Goals, Placement, Shape, Source};
 use crate::world::body::{BodyKind, BodySpec};
 use crate::world::radio::RadioSpec;
 use crate::world::sensors::{CameraSpec, LaserSpec, OdometrySpec};
@@ -64,6 +56,10 @@ pub struct Scenario {
     /// When to stop early.
     #[serde(default)]
     pub stop: StopSpec,
+    /// The file it was read from, for errors that name a line (none for a scenario built in
+    /// code).
+    #[serde(skip)]
+    pub source: Source,
 }
 
 fn default_dt() -> f64 {
@@ -204,8 +200,12 @@ pub struct RobotSpec {
     pub start: Option<Start>,
     /// A random start in this region.
     pub region: Option<Region>,
-    /// Goal, for `mode = "goals"`.
+    /// The starts of the entry's robots: circle, grid, line, or random with a spacing.
+    pub placement: Option<Placement>,
+    /// Goal, for `mode = "goals"` (only with count = 1).
     pub goal: Option<Point>,
+    /// The goals of the entry's robots, for `mode = "goals"`: antipodal, offset, random.
+    pub goals: Option<Goals>,
     /// Odometry errors.
     #[serde(default)]
     pub odometry: OdometrySpec,
@@ -418,6 +418,12 @@ pub struct StopSpec {
     pub on_converged: bool,
     /// Stop once the team has reached the last waypoint (or every robot its goal).
     pub on_goal: bool,
+    /// In `mode = "goals"`, a robot has reached its goal when its centre is within this of
+    /// it, metres.
+    pub goal_m: f64,
+    /// The team has reached its route's last waypoint when the centroid of its live robots is
+    /// within this of it, metres.
+    pub route_end_m: f64,
     /// The formation counts as converged when every pair of robots agrees on the formation's
     /// centre (x̄_i - f_i, the paper's Definition 3) to within this, metres.
     pub converged_m: f64,
@@ -428,140 +434,10 @@ impl Default for StopSpec {
         Self {
             on_converged: false,
             on_goal: false,
+            goal_m: 0.3,
+            route_end_m: 0.5,
             converged_m: 0.1,
         }
-    }
-}
-
-fn default_scale_check(s: &Scenario) -> anyhow::Result<()> {
-    for (i, f) in s.formations.iter().enumerate() {
-        if !(f.scale > 0.0 && f.scale.is_finite()) {
-            bail!(
-                "formations[{i}].scale must be a positive number of metres, not {}",
-                f.scale
-            );
-        }
-        if f.shape == Shape::Custom && f.offsets.is_empty() {
-            bail!("formations[{i}]: a custom formation needs `offsets`");
-        }
-    }
-    Ok(())
-}
-
-impl Scenario {
-    /// Reads and checks a scenario file.
-    ///
-    /// # Errors
-    /// The file cannot be read, is not valid TOML, has an unknown or missing field (with its
-    /// line), or fails a check of [`Scenario::validate`].
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read scenario {}", path.display()))?;
-        Self::parse(&text).with_context(|| format!("in scenario {}", path.display()))
-    }
-
-    /// Parses and checks scenario text.
-    ///
-    /// # Errors
-    /// As [`Scenario::load`].
-    pub fn parse(text: &str) -> anyhow::Result<Self> {
-        let scenario: Scenario = toml::from_str(text).map_err(|e| anyhow::anyhow!("{e}"))?;
-        scenario.validate()?;
-        Ok(scenario)
-    }
-
-    /// The checks serde cannot make: ranges, counts, consistency.
-    ///
-    /// # Errors
-    /// The first check that fails, naming the field.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        let positive = |name: &str, v: f64| -> anyhow::Result<()> {
-            if v > 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                bail!("{name} must be positive, not {v}")
-            }
-        };
-        positive("duration_s", self.duration_s)?;
-        positive("dt_s", self.dt_s)?;
-        positive("control_hz", self.control_hz)?;
-        let per = 1.0 / (self.control_hz * self.dt_s);
-        if (per - per.round()).abs() > 1e-6 || per.round() < 1.0 {
-            bail!(
-                "control_hz ({}) must divide the physics rate 1/dt_s ({})",
-                self.control_hz,
-                1.0 / self.dt_s
-            );
-        }
-        let eps = self.protocol.epsilon;
-        if !(eps > 0.0 && eps < 2.0) {
-            bail!("protocol.epsilon must be in (0, 2) (Theorem 1), not {eps}");
-        }
-        positive("protocol.slot_s", self.protocol.slot_s)?;
-        if self.robots.is_empty() {
-            bail!("robots: a scenario needs at least one robot");
-        }
-        let total: usize = self.robots.iter().map(|r| r.count).sum();
-        if total > 100_000 {
-            bail!("robots: {total} robots is more than this simulator takes (100,000)");
-        }
-        for (i, r) in self.robots.iter().enumerate() {
-            let at = format!("robots[{i}] ({})", r.name);
-            if r.count == 0 {
-                bail!("{at}.count must be at least 1");
-            }
-            match (r.start, r.region) {
-                (None, None) => bail!("{at}: give a `start` or a `region`"),
-                (Some(_), Some(_)) => bail!("{at}: give a `start` or a `region`, not both"),
-                (Some(_), None) if r.count > 1 => bail!(
-                    "{at}: {} robots cannot share one `start`; give a `region`",
-                    r.count
-                ),
-                _ => {}
-            }
-            let (lo, hi) = r.alpha.bounds();
-            if !(lo > -1.0 && hi < 1.0 && lo <= hi) {
-                bail!("{at}.alpha must lie in (-1, 1) (Definition 2), not {lo}..{hi}");
-            }
-            if let Some(q) = r.fixed_q {
-                let (lo, hi) = q.bounds();
-                if !(lo > 0.0 && hi < 1.0 && lo <= hi) {
-                    bail!("{at}.fixed_q must lie in (0, 1) (Definition 1), not {lo}..{hi}");
-                }
-            }
-            if !(64..=512).contains(&r.particles) || !r.particles.is_power_of_two() {
-                bail!(
-                    "{at}.particles must be 64, 128, 256 or 512, not {}",
-                    r.particles
-                );
-            }
-            if self.mode == Mode::Goals && r.goal.is_none() {
-                bail!("{at}: mode = \"goals\" needs a `goal` for every robot");
-            }
-        }
-        if self.mode == Mode::Formation && self.formations.is_empty() {
-            bail!("formations: mode = \"formation\" needs at least one formation");
-        }
-        default_scale_check(self)?;
-        let names: Vec<&str> = self.robots.iter().map(|r| r.name.as_str()).collect();
-        for (i, f) in self.faults.iter().enumerate() {
-            match (&f.robot, f.kind) {
-                (None, FaultKind::LossBurst { .. }) => {}
-                (None, _) => bail!("faults[{i}]: this fault needs a `robot`"),
-                (Some(name), _) => {
-                    let known = names.iter().any(|n| {
-                        n == name
-                            || name
-                                .strip_prefix(n)
-                                .is_some_and(|s| s.parse::<usize>().is_ok())
-                    });
-                    if !known {
-                        bail!("faults[{i}].robot: no robot is named {name:?}");
-                    }
-                }
-            }
-        }
-        Ok(())
     }
 }
 
@@ -584,58 +460,5 @@ impl BodyPreset {
             max_lateral: lateral,
             max_turn_rate: o.max_turn_rate.unwrap_or(base.max_turn_rate),
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    const MINIMAL: &str = r#"
-name = "two"
-duration_s = 10
-[[robots]]
-name = "R1"
-role = "independent"
-body = "pioneer"
-start = { x = 0, y = 0 }
-[[robots]]
-name = "A"
-count = 3
-role = "dependent"
-body = "aibo"
-region = { x = [0, 5], y = [0, 5] }
-alpha = [-0.35, -0.25]
-[[formations]]
-shape = "diamond"
-scale = 1.5
-"#;
-
-    #[test]
-    fn a_minimal_scenario_parses() {
-        let s = Scenario::parse(MINIMAL).unwrap();
-        assert_eq!(s.robots[1].count, 3);
-        assert_eq!(s.robots[1].alpha, Range::Uniform([-0.35, -0.25]));
-        assert_eq!(s.protocol.epsilon, 0.25);
-    }
-
-    #[test]
-    fn errors_name_the_field_and_line() {
-        let bad = MINIMAL.replace("scale = 1.5", "scale = 1.5\nscael = 2");
-        let e = Scenario::parse(&bad).unwrap_err().to_string();
-        assert!(e.contains("scael") && e.contains("line 19"), "{e}");
-        let bad = MINIMAL.replace("alpha = [-0.35, -0.25]", "alpha = [-0.35, 1.25]");
-        let e = Scenario::parse(&bad).unwrap_err().to_string();
-        assert!(e.contains("robots[1] (A).alpha"), "{e}");
-        let bad = MINIMAL.replace("body = \"aibo\"", "body = \"tank\"");
-        let e = Scenario::parse(&bad).unwrap_err().to_string();
-        assert!(e.contains("tank") && e.contains("line 13"), "{e}");
-        let bad = MINIMAL.replace("duration_s = 10", "duration_s = -1");
-        assert!(
-            Scenario::parse(&bad)
-                .unwrap_err()
-                .to_string()
-                .contains("duration_s")
-        );
     }
 }
