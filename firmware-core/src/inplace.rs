@@ -213,14 +213,14 @@ mod tests {
     #[test]
     fn the_filter_in_place_is_the_filter_by_value() {
         let mut slot = MaybeUninit::uninit();
-        let f = ParticleFilter::<64>::init_in(&mut slot, FilterConfig::DEFAULT, 42).unwrap();
+        let f = ParticleFilter::<64>::init_in(&mut slot, &FilterConfig::DEFAULT, 42).unwrap();
         assert_eq!(
             format!("{f:?}"),
             format!("{:?}", ParticleFilter::<64>::new(42))
         );
         let mut bad = FilterConfig::DEFAULT;
         bad.resample_threshold = f32::NAN;
-        assert!(ParticleFilter::<64>::init_in(&mut slot, bad, 42).is_err());
+        assert!(ParticleFilter::<64>::init_in(&mut slot, &bad, 42).is_err());
         assert!(ParticleFilter::<64>::new_checked(bad, 42).is_err());
     }
 

@@ -148,7 +148,7 @@ impl<const N: usize> Controller<N> {
             };
             filter => |place| {
                 let filter =
-                    ParticleFilter::<N>::init_in(place, config.filter, config.seed ^ 0x5eed_f11e)
+                    ParticleFilter::<N>::init_in(place, &config.filter, config.seed ^ 0x5eed_f11e)
                         .map_err(ConfigError::Filter)?;
                 match config.localization {
                     Localization::Filter {

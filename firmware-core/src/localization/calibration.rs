@@ -37,8 +37,11 @@
 //! ```
 //!
 //! Σ the factors' covariance, from the prior [`CalibrationConfig::prior_sigma`]; W the wander
-//! of the factors per metre driven ([`CalibrationConfig::wander_per_m`]) and D the segment's
-//! distance. The weight w of a fix is 1 for a static landmark and, for a teammate's marker, the
+//! of the factors per metre driven ([`CalibrationConfig::wander_per_m`], a share of each
+//! factor's prior variance) and D the segment's distance. The opening fix's own covariance is
+//! linear in the chain: it enters Q when the segment opens (its position covariance turned into
+//! its frame, its heading variance on the θ axis, which the F's carry into the lever arm
+//! `(-g_y, g_x, 1)`), so a segment keeps of its fix only the pose and two variances. The weight w of a fix is 1 for a static landmark and, for a teammate's marker, the
 //! teammate's own validity q (Definition 1): a fix is only as good as the landmark it came from.
 //!
 //! **Why it is slow, bounded and robust**:
@@ -73,30 +76,31 @@ pub struct CalibrationConfig {
     /// The prior σ of the distance scale, the turn scale and the heading drift (rad/m), around
     /// 1, 1 and 0; 0 for a factor that is not learned (all 0: no calibration).
     pub prior_sigma: [f32; 3],
-    /// How much each factor may wander, variance per metre driven: the process noise that keeps
-    /// the learning from freezing.
-    pub wander_per_m: [f32; 3],
+    /// How much each factor may wander per metre driven, as a share of its prior variance
+    /// (`prior_sigma²`): the process noise that keeps the learning from freezing.
+    pub wander_per_m: f32,
 }
 
 impl CalibrationConfig {
     /// No calibration: the odometry as it is.
     pub const OFF: Self = Self {
         prior_sigma: [0.0; 3],
-        wander_per_m: [0.0; 3],
+        wander_per_m: 0.0,
     };
 
     /// The distance and turn scales learned, the heading drift not: a prior σ of 0.1 each,
-    /// odometry "good to about 10 %"; each may wander by 1 % per 100 m driven (a variance of
-    /// 10⁻⁶ per metre), wheels and floors changing slowly.
+    /// odometry "good to about 10 %"; each may wander by a tenth of its prior σ per 100 m
+    /// driven (10⁻⁴ of its prior variance per metre: 1 % per 100 m), wheels and floors
+    /// changing slowly.
     pub const SCALES: Self = Self {
         prior_sigma: [0.1, 0.1, 0.0],
-        wander_per_m: [1e-6; 3],
+        wander_per_m: 1e-4,
     };
 
     /// [`Self::SCALES`] and the heading drift, with a prior σ of 0.1 rad/m.
     pub const SCALES_AND_DRIFT: Self = Self {
         prior_sigma: [0.1, 0.1, 0.1],
-        wander_per_m: [1e-6; 3],
+        wander_per_m: 1e-4,
     };
 
     /// Whether any factor is learned.
@@ -108,7 +112,7 @@ impl CalibrationConfig {
     pub fn is_valid(&self) -> bool {
         self.prior_sigma
             .iter()
-            .chain(&self.wander_per_m)
+            .chain(core::iter::once(&self.wander_per_m))
             .all(|v| v.is_finite() && *v >= 0.0)
     }
 }
@@ -201,37 +205,83 @@ fn sym_inverse(m: &Sym3) -> Option<Sym3> {
     ])
 }
 
-/// An open segment: the fix that opened it, and what the odometry did since.
+/// A fix's covariance weighed (divided by its weight) and, for the position, turned into the
+/// frame of a heading (sin, cos): (xx, xy, yy) and the heading variance.
+fn weighed_in_frame(fix: &Fix, sin: f32, cos: f32) -> ([f32; 3], f32) {
+    let w = 1.0 / fastmath::max(fix.weight, 1e-3);
+    let [p0, p1, p2] = fix.position.map(|v| v * w);
+    let (c, s) = (cos, sin);
+    (
+        [
+            c * c * p0 + 2.0 * c * s * p1 + s * s * p2,
+            -c * s * p0 + (c * c - s * s) * p1 + c * s * p2,
+            s * s * p0 - 2.0 * c * s * p1 + c * c * p2,
+        ],
+        fix.heading_var * w,
+    )
+}
+
+/// An open segment: where the fix that opened it was, and what the odometry did since.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Segment {
-    anchor: Fix,
-    /// The calibrated chain g in the anchor's frame: x, y, θ.
-    g: [f32; 3],
-    /// J = ∂g/∂p, by rows x, y, θ.
-    j: [[f32; 3]; 3],
-    /// The odometry noise accumulated, Q (x, y, θ).
+    /// The opening fix's pose.
+    anchor: Pose,
+    /// The opening fix's weighed heading variance and position trace, for the length rule.
+    anchor_var: (f32, f32),
+    /// J = ∂g/∂p: its x and y rows, and its θ row's turn and drift columns (the distance
+    /// scale does not turn: that column is 0). The factors stay put while a segment is open,
+    /// so J also gives the chain g itself ([`Self::chain`]).
+    jx: [f32; 3],
+    /// See [`Self::jx`].
+    jy: [f32; 3],
+    /// See [`Self::jx`].
+    jt: [f32; 2],
+    /// The opening fix's covariance and the odometry noise accumulated since, Q (x, y, θ).
     q: Sym3,
     /// Distance reported, metres.
     distance: f32,
 }
 
 impl Segment {
-    fn open(anchor: Fix) -> Self {
+    fn open(anchor: &Fix) -> Self {
+        let (sin, cos) = fastmath::sin_cos(anchor.pose.theta);
+        let (p, heading) = weighed_in_frame(anchor, sin, cos);
         Self {
-            anchor,
-            g: [0.0; 3],
-            j: [[0.0; 3]; 3],
-            q: [0.0; 6],
+            anchor: anchor.pose,
+            anchor_var: (heading, p[0] + p[2]),
+            jx: [0.0; 3],
+            jy: [0.0; 3],
+            jt: [0.0; 2],
+            q: [p[0], p[1], 0.0, p[2], 0.0, heading],
             distance: 0.0,
         }
     }
 
-    /// Whether the odometry noise since the anchor exceeds the anchor's own (see the module).
-    fn is_long_enough(&self) -> bool {
-        let a = &self.anchor;
-        let w = fastmath::max(a.weight, 1e-3);
-        self.q[5] * w >= 2.0 * a.heading_var
-            || (self.q[0] + self.q[3]) * w >= 2.0 * (a.position[0] + a.position[2])
+    /// The calibrated chain g (x, y, θ in the anchor's frame) under the factors `p` the
+    /// segment was driven with: the x and y sums of the steps are s times J's scale column,
+    /// the heading sum is k Σdθ + c Σdx.
+    fn chain(&self, p: &[f32; 3]) -> [f32; 3] {
+        let s = fastmath::max(p[0], 1e-3);
+        [
+            s * self.jx[0],
+            s * self.jy[0],
+            p[1] * self.jt[0] + p[2] * self.jt[1],
+        ]
+    }
+
+    /// J as a 3×3 matrix, by rows x, y, θ.
+    fn jacobian(&self) -> [[f32; 3]; 3] {
+        [self.jx, self.jy, [0.0, self.jt[0], self.jt[1]]]
+    }
+
+    /// Whether the odometry noise since the anchor exceeds the anchor's own, twice over, in
+    /// heading or in position (see the module); Q less the anchor's part is the odometry's.
+    fn is_long_enough(&self, p: &[f32; 3]) -> bool {
+        let (heading, trace) = self.anchor_var;
+        let g = self.chain(p);
+        let lever = g[0] * g[0] + g[1] * g[1];
+        self.q[5] - heading >= 2.0 * heading
+            || self.q[0] + self.q[3] - trace - heading * lever >= 2.0 * trace
     }
 }
 
@@ -308,20 +358,20 @@ impl OdometryCalibration {
             return;
         };
         let s = fastmath::max(self.p[0], 1e-3);
-        let (sin, cos) = fastmath::sin_cos(seg.g[2]);
+        let (sin, cos) = fastmath::sin_cos(seg.chain(&self.p)[2]);
         // The step's translation in the anchor's frame.
         let dx_w = cos * step.dx - sin * step.dy;
         let dy_w = sin * step.dx + cos * step.dy;
-        // J ← F J + G, with F's heading column (-Δy, Δx) applied to the old heading row.
-        let jt = seg.j[2];
-        for (c, t) in jt.iter().enumerate() {
-            seg.j[0][c] -= dy_w * t;
-            seg.j[1][c] += dx_w * t;
+        // J ← F J + G, with F's heading column (-Δy, Δx) applied to the old heading row
+        // (whose scale column is 0).
+        for (c, t) in seg.jt.iter().enumerate() {
+            seg.jx[c + 1] -= dy_w * t;
+            seg.jy[c + 1] += dx_w * t;
         }
-        seg.j[0][0] += dx_w / s;
-        seg.j[1][0] += dy_w / s;
-        seg.j[2][1] += raw.dtheta;
-        seg.j[2][2] += raw.dx;
+        seg.jx[0] += dx_w / s;
+        seg.jy[0] += dy_w / s;
+        seg.jt[0] += raw.dtheta;
+        seg.jt[1] += raw.dx;
         // Q ← F Q Fᵀ + M.
         let (a, b) = (-dy_w, dx_w);
         let q = seg.q;
@@ -345,14 +395,13 @@ impl OdometryCalibration {
         n[3] += along * uy * uy + across * ux * ux;
         n[5] += rot;
         seg.q = n;
-        seg.g = [seg.g[0] + dx_w, seg.g[1] + dy_w, seg.g[2] + step.dtheta];
         seg.distance += fastmath::sqrt(raw.dx * raw.dx + raw.dy * raw.dy);
     }
 
     /// Whether a fix now would be used: no segment is open, or the open one is long enough.
     /// The filter asks before it computes the fix (a pass over its particles).
     pub fn wants_fix(&self, config: &CalibrationConfig) -> bool {
-        config.is_on() && self.segment.is_none_or(|s| s.is_long_enough())
+        config.is_on() && self.segment.is_none_or(|s| s.is_long_enough(&self.p))
     }
 
     /// Takes a fix: closes the open segment and learns from it (if it is long enough and
@@ -360,13 +409,13 @@ impl OdometryCalibration {
     /// calibration was made with ([`Self::new`]).
     pub fn fix(&mut self, fix: Fix, config: &CalibrationConfig) -> FixOutcome {
         let Some(seg) = self.segment else {
-            self.segment = Some(Segment::open(fix));
+            self.segment = Some(Segment::open(&fix));
             return FixOutcome::Opened;
         };
-        if !seg.is_long_enough() {
+        if !seg.is_long_enough(&self.p) {
             return FixOutcome::TooShort;
         }
-        self.segment = Some(Segment::open(fix));
+        self.segment = Some(Segment::open(&fix));
         if self.learn(&seg, &fix, config) {
             self.learned = self.learned.saturating_add(1);
             FixOutcome::Learned
@@ -379,56 +428,33 @@ impl OdometryCalibration {
     /// The Kalman update of the factors from a closed segment; false if the gate rejects it.
     fn learn(&mut self, seg: &Segment, b: &Fix, config: &CalibrationConfig) -> bool {
         let a = &seg.anchor;
-        let (sa, ca) = fastmath::sin_cos(a.pose.theta);
-        let (ex, ey) = (b.pose.x - a.pose.x, b.pose.y - a.pose.y);
+        let (sa, ca) = fastmath::sin_cos(a.theta);
+        let (ex, ey) = (b.pose.x - a.x, b.pose.y - a.y);
         let z = [
             ca * ex + sa * ey,
             -sa * ex + ca * ey,
-            fastmath::wrap(b.pose.theta - a.pose.theta),
+            fastmath::wrap(b.pose.theta - a.theta),
         ];
-        let nu = [
-            z[0] - seg.g[0],
-            z[1] - seg.g[1],
-            fastmath::wrap(z[2] - seg.g[2]),
-        ];
-        // R: both fixes' position covariances turned into a's frame, a's heading through the
-        // lever arm (z_y, -z_x, -1), b's heading directly; each divided by its weight.
-        let (wa, wb) = (
-            1.0 / fastmath::max(a.weight, 1e-3),
-            1.0 / fastmath::max(b.weight, 1e-3),
-        );
-        let p = [
-            wa * a.position[0] + wb * b.position[0],
-            wa * a.position[1] + wb * b.position[1],
-            wa * a.position[2] + wb * b.position[2],
-        ];
-        let rxx = ca * ca * p[0] + 2.0 * ca * sa * p[1] + sa * sa * p[2];
-        let rxy = -ca * sa * p[0] + (ca * ca - sa * sa) * p[1] + ca * sa * p[2];
-        let ryy = sa * sa * p[0] - 2.0 * ca * sa * p[1] + ca * ca * p[2];
-        let va = wa * a.heading_var;
-        let lever = [z[1], -z[0], -1.0];
-        let mut s = [
-            rxx + va * lever[0] * lever[0],
-            rxy + va * lever[0] * lever[1],
-            va * lever[0] * lever[2],
-            ryy + va * lever[1] * lever[1],
-            va * lever[1] * lever[2],
-            va + wb * b.heading_var,
-        ];
-        for (x, q) in s.iter_mut().zip(&seg.q) {
-            *x += q;
-        }
+        let g = seg.chain(&self.p);
+        let j = seg.jacobian();
+        let nu = [z[0] - g[0], z[1] - g[1], fastmath::wrap(z[2] - g[2])];
+        // S = Q (the anchor's covariance and the odometry's) + R_b (b's covariance in a's
+        // frame, divided by its weight) + J Σ Jᵀ.
+        let (rb, vb) = weighed_in_frame(b, sa, ca);
+        let mut s = seg.q;
+        s[0] += rb[0];
+        s[1] += rb[1];
+        s[3] += rb[2];
+        s[5] += vb;
         // J Σ (3×3) and S += J Σ Jᵀ.
         let mut js = [[0.0f32; 3]; 3];
         for (r, row) in js.iter_mut().enumerate() {
             for (c, v) in row.iter_mut().enumerate() {
-                *v = (0..3)
-                    .map(|k| seg.j[r][k] * sym_at(&self.sigma, k, c))
-                    .sum();
+                *v = (0..3).map(|k| j[r][k] * sym_at(&self.sigma, k, c)).sum();
             }
         }
         for (x, &(r, c)) in s.iter_mut().zip(&UPPER) {
-            *x += (0..3).map(|k| js[r][k] * seg.j[c][k]).sum::<f32>();
+            *x += (0..3).map(|k| js[r][k] * j[c][k]).sum::<f32>();
         }
         let Some(si) = sym_inverse(&s) else {
             return false;
@@ -457,12 +483,12 @@ impl OdometryCalibration {
         for (v, &(r, c)) in self.sigma.iter_mut().zip(&UPPER) {
             *v -= (0..3).map(|m| k[r][m] * js[m][c]).sum::<f32>();
         }
-        let w = config.wander_per_m;
         let prior = config.prior_sigma;
         for (i, d) in [0usize, 3, 5].into_iter().enumerate() {
             // A factor with a zero prior is not learned: its variance stays 0.
             if prior[i] > 0.0 {
-                self.sigma[d] = fastmath::max(self.sigma[d], 0.0) + w[i] * seg.distance;
+                let wander = config.wander_per_m * prior[i] * prior[i];
+                self.sigma[d] = fastmath::max(self.sigma[d], 0.0) + wander * seg.distance;
             }
         }
         self.p[0] = self.p[0].clamp(SCALE_RANGE.0, SCALE_RANGE.1);

@@ -139,10 +139,11 @@ pub struct FilterConfig {
     /// of τ seconds add up to about one Σ. Two robots that see each other can no longer talk
     /// each other into a shared, confident error (circular evidence), and a teammate's belief
     /// can no longer make this filter more confident than that teammate. Counts are kept for
-    /// [`RECENT_TEAMMATES`] teammates; a sighting of another one takes the entry with the
-    /// smallest count.
+    /// [`RECENT_TARGETS`] targets, teammates and the camera's targets
+    /// ([`SensorNoise::correlation_time_s`]) in one table; a sighting of another one takes the
+    /// entry with the smallest count.
     ///
-    /// [`RECENT_TEAMMATES`]: crate::localization::RECENT_TEAMMATES
+    /// [`RECENT_TARGETS`]: crate::localization::RECENT_TARGETS
     pub teammate_error_time_s: f32,
     /// The σ, metres, that [`ParticleFilter::summary`] adds in quadrature to the particles'
     /// position covariance. A particle set's spread understates the filter's error (finitely

@@ -2,7 +2,7 @@
 //! moving landmarks (eq. 4), measurement models, and landmark-recognition validity q(t).
 //!
 //! One [`ParticleFilter`] per robot, `N` particles in static storage (64 to 512, checked at
-//! compile time; 26 bytes each). Per control step the Controller calls:
+//! compile time; 24 bytes each). Per control step the Controller calls:
 //!
 //! 1. [`ParticleFilter::predict`] with the step's odometry (eq. 2);
 //! 2. [`ParticleFilter::update`] once per sighting (at most [`crate::config::MAX_SIGHTINGS`]):
@@ -84,7 +84,7 @@ pub use calibration::{
 pub use config::{ConfigError, FilterConfig, MotionNoise, SensorNoise};
 pub use filter::{
     Estimate, InitError, MAX_COORD_M, MAX_PARTICLES, MAX_SPREAD, MAX_STEP_M, MAX_STEP_RAD,
-    MIN_PARTICLES, ParticleFilter, PredictError, RECENT_TARGETS, RECENT_TEAMMATES, ResampleOutcome,
-    UpdateError, UpdateReport,
+    MIN_PARTICLES, ParticleFilter, PredictError, RECENT_TARGETS, ResampleOutcome, UpdateError,
+    UpdateReport,
 };
 pub use map::{Bounds, Landmark, LandmarkMap, MapError};

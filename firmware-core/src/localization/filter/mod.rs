@@ -10,7 +10,7 @@ mod update;
 mod validity;
 
 pub use errors::{InitError, MAX_STEP_M, MAX_STEP_RAD, PredictError, UpdateError};
-pub use recent::{RECENT_TARGETS, RECENT_TEAMMATES};
+pub use recent::RECENT_TARGETS;
 pub use recovery::ResampleOutcome;
 pub use update::UpdateReport;
 
@@ -75,7 +75,7 @@ impl Particle {
 
 /// Fewest particles: below this a 15 m × 8 m room cannot be covered for recovery.
 pub const MIN_PARTICLES: usize = 64;
-/// Most particles: RAM (24 bytes a particle plus 2 of scratch) and the control-step budget.
+/// Most particles: RAM (24 bytes a particle) and the control-step budget.
 pub const MAX_PARTICLES: usize = 512;
 
 /// A particle filter of `N` particles (64 to 512, checked at compile time) for one robot's
@@ -105,7 +105,6 @@ pub const MAX_PARTICLES: usize = 512;
 #[derive(Debug, Clone)]
 pub struct ParticleFilter<const N: usize> {
     particles: [Particle; N],
-    counts: [u16; N],
     rng: Rng,
     config: FilterConfig,
     w_slow: f32,
@@ -117,13 +116,12 @@ pub struct ParticleFilter<const N: usize> {
     ess: f32,
     /// The camera's range scale as estimated so far (see [`Self::range_scale`]).
     range_scale: f32,
-    /// Recent sightings of teammates, counted (see [`FilterConfig::teammate_error_time_s`]),
-    /// as of `recent_at_ms` (milliseconds of the filter's clock, wrapping).
-    recent: Recent<RECENT_TEAMMATES>,
-    /// Recent sightings of each target, counted (see [`SensorNoise::correlation_time_s`]).
+    /// Recent sightings, counted per target, for the errors that repeat from one sighting to
+    /// the next: a teammate's belief ([`FilterConfig::teammate_error_time_s`]) and the camera's
+    /// reading of one target ([`SensorNoise::correlation_time_s`]).
     ///
     /// [`SensorNoise::correlation_time_s`]: crate::localization::SensorNoise::correlation_time_s
-    recent_sightings: Recent<RECENT_TARGETS>,
+    recent: Recent<RECENT_TARGETS>,
     /// The odometry's learned factors (see [`Self::odometry_factors`]).
     calibration: OdometryCalibration,
 }
@@ -158,7 +156,6 @@ impl<const N: usize> ParticleFilter<N> {
         }
         Self {
             particles,
-            counts: [0; N],
             rng: Rng::new(seed),
             config: FilterConfig::DEFAULT,
             w_slow: EXPECTED_LIKELIHOOD,
@@ -169,7 +166,6 @@ impl<const N: usize> ParticleFilter<N> {
             ess: N as f32,
             range_scale: 1.0,
             recent: Recent::EMPTY,
-            recent_sightings: Recent::EMPTY,
             calibration: OdometryCalibration::new(FilterConfig::DEFAULT.calibration),
         }
     }
@@ -179,19 +175,20 @@ impl<const N: usize> ParticleFilter<N> {
     /// # Errors
     /// [`ConfigError`] if the configuration is out of range.
     pub fn new_checked(config: FilterConfig, seed: u64) -> Result<Self, ConfigError> {
-        crate::inplace::build(|slot| Self::init_in(slot, config, seed))
+        crate::inplace::build(|slot| Self::init_in(slot, &config, seed))
     }
 
     /// [`Self::new_checked`] built in `slot` (no copy of the filter on the stack: see
-    /// `crate::inplace`); returns the filter in the slot.
+    /// `crate::inplace`), the configuration copied from `config` into it (nor of that);
+    /// returns the filter in the slot.
     ///
     /// # Errors
     /// [`ConfigError`] if the configuration is out of range; the slot is left uninitialised.
-    pub fn init_in(
-        slot: &mut MaybeUninit<Self>,
-        config: FilterConfig,
+    pub fn init_in<'a>(
+        slot: &'a mut MaybeUninit<Self>,
+        config: &FilterConfig,
         seed: u64,
-    ) -> Result<&mut Self, ConfigError> {
+    ) -> Result<&'a mut Self, ConfigError> {
         let () = Self::SIZE_OK;
         config.validate()?;
         // The state of `new`, field by field.
@@ -200,9 +197,8 @@ impl<const N: usize> ParticleFilter<N> {
                 weight: 1.0 / N as f32,
                 ..Particle::ORIGIN
             });
-            counts => |place| init_array(place, |_| 0);
             rng = Rng::new(seed);
-            config = config;
+            config = *config;
             w_slow = EXPECTED_LIKELIHOOD;
             w_fast = EXPECTED_LIKELIHOOD;
             likelihood_ema = 0.0;
@@ -211,7 +207,6 @@ impl<const N: usize> ParticleFilter<N> {
             ess = N as f32;
             range_scale = 1.0;
             recent = Recent::EMPTY;
-            recent_sightings = Recent::EMPTY;
             calibration = OdometryCalibration::new(config.calibration);
         }))
     }
@@ -269,7 +264,6 @@ impl<const N: usize> ParticleFilter<N> {
         self.last_geometry = None;
         self.ess = N as f32;
         self.recent = Recent::EMPTY;
-        self.recent_sightings = Recent::EMPTY;
         self.calibration.restart();
     }
 
@@ -335,10 +329,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn ram_is_26_bytes_a_particle_plus_a_fixed_part() {
+    fn ram_is_24_bytes_a_particle_plus_a_fixed_part() {
         assert_eq!(size_of::<Particle>(), 24);
-        let fixed = size_of::<ParticleFilter<64>>() - 64 * 26;
-        assert_eq!(size_of::<ParticleFilter<512>>(), 512 * 26 + fixed);
+        let fixed = size_of::<ParticleFilter<64>>() - 64 * 24;
+        assert_eq!(size_of::<ParticleFilter<512>>(), 512 * 24 + fixed);
         // The fixed part: the configuration, the odometry calibration, the recent-sighting
         // tables and the recovery state, under half a KiB whatever N.
         assert!(fixed < 512, "{fixed}");

@@ -3,7 +3,7 @@
 //! reading of one landmark or marker ([`SensorNoise::correlation_time_s`]).
 //!
 //! k sightings within a correlation time τ, each with an error of variance σ² that they share
-//! in part, are worth much less than k independent ones. Each table counts, per target, the
+//! in part, are worth much less than k independent ones. The table counts, per target, the
 //! recent sightings with the hyperbolic weight `τ / (τ + Δt)` of a sighting Δt seconds old; the
 //! filter widens each sighting by that count n (this sighting included): for sightings every
 //! δ ≪ τ, n tends to 1 + τ/δ, and the k sightings of τ seconds add up to about one.
@@ -13,18 +13,15 @@
 
 use crate::time::Instant;
 
-/// How many teammates' recent sightings the filter counts for
-/// [`FilterConfig::teammate_error_time_s`] (4 bytes each, and 4 for the time of the count).
+/// How many targets' recent sightings the filter counts, teammates' beliefs
+/// ([`FilterConfig::teammate_error_time_s`]) and the camera's targets
+/// ([`SensorNoise::correlation_time_s`]) together (4 bytes each, and 4 for the time of the
+/// count): a camera's view holds a few landmarks or teammates at a time, and an entry whose
+/// count has decayed the most gives way to a new target.
 ///
 /// [`FilterConfig::teammate_error_time_s`]: crate::localization::FilterConfig::teammate_error_time_s
-pub const RECENT_TEAMMATES: usize = 3;
-
-/// How many targets' recent sightings the filter counts for
-/// [`SensorNoise::correlation_time_s`] (4 bytes each, and 4 for the time of the count): a
-/// camera's view holds a few landmarks at a time.
-///
 /// [`SensorNoise::correlation_time_s`]: crate::localization::SensorNoise::correlation_time_s
-pub const RECENT_TARGETS: usize = 8;
+pub const RECENT_TARGETS: usize = 6;
 
 /// One target's recent sightings: their weighted count, in 1/[`Self::UNIT`]ths (up to 256).
 /// The decay rounds to the nearest unit, so while other targets are sighted every δ seconds, a
@@ -115,17 +112,17 @@ mod tests {
     /// grows by one a sighting, decays with time, and each target has its own.
     #[test]
     fn recent_sightings_are_counted_per_target() {
-        let mut r = Recent::<RECENT_TEAMMATES>::EMPTY;
+        let mut r = Recent::<3>::EMPTY;
         let tau = |_| 10.0;
         let at = |s: i64| Instant::from_micros(s * 1_000_000);
         assert_eq!(r.count(3, at(0), tau), 1.0);
         assert_eq!(r.count(3, at(0), tau), 2.0);
         // 10 s later the two count half: 1 + 1.
         assert!((r.count(3, at(10), tau) - 2.0).abs() < 1e-6);
-        // Another target starts from 1; so do more than RECENT_TEAMMATES of them, taking
+        // Another target starts from 1; so do more than the table's 3 of them, taking
         // the entry with the smallest count (not target 3's, the largest).
         assert_eq!(r.count(4, at(10), tau), 1.0);
-        for key in 5..5 + RECENT_TEAMMATES as u16 {
+        for key in 5..5 + 3 {
             assert_eq!(r.count(key, at(10), tau), 1.0);
         }
         assert!((r.count(3, at(10), tau) - 3.0).abs() < 0.05);

@@ -137,33 +137,41 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     /// Systematic resampling in place: count each particle's copies, then copy the particles
-    /// with more than one into the slots of those with none. O(N), 2N bytes of scratch.
+    /// with more than one into the slots of those with none. O(N), no scratch: once the
+    /// cumulative sum has passed a particle, its weight field holds its count of copies (as
+    /// the bits of the f32, an integer), and every weight is set to 1/N at the end.
     fn resample_systematic(&mut self) {
         let step = 1.0 / N as f32;
         let mut pointer = self.rng.uniform() * step;
         let mut cumulative = self.particles[0].weight;
         let mut i = 0usize;
-        self.counts = [0; N];
+        let mut copies = 0u32;
         for _ in 0..N {
             while pointer > cumulative && i + 1 < N {
+                self.particles[i].weight = f32::from_bits(copies);
+                copies = 0;
                 i += 1;
                 cumulative += self.particles[i].weight;
             }
-            self.counts[i] = self.counts[i].saturating_add(1);
+            copies += 1;
             pointer += step;
+        }
+        self.particles[i].weight = f32::from_bits(copies);
+        for p in self.particles.iter_mut().skip(i + 1) {
+            p.weight = f32::from_bits(0);
         }
         let mut hole = 0usize;
         for src in 0..N {
-            let copies = self.counts[src];
+            let copies = self.particles[src].weight.to_bits();
             for _ in 1..copies {
-                while hole < N && self.counts[hole] != 0 {
+                while hole < N && self.particles[hole].weight.to_bits() != 0 {
                     hole += 1;
                 }
                 if hole >= N {
                     break;
                 }
                 self.particles[hole] = self.particles[src];
-                self.counts[hole] = 1; // filled
+                self.particles[hole].weight = f32::from_bits(1); // filled: one copy
                 hole += 1;
             }
         }
@@ -179,7 +187,61 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
+    /// The resampling as it was with a separate table of counts: the reference that the
+    /// in-place one (counts in the weights) must match particle for particle.
+    fn resample_with_counts<const N: usize>(f: &mut ParticleFilter<N>) {
+        let step = 1.0 / N as f32;
+        let mut pointer = f.rng.uniform() * step;
+        let mut cumulative = f.particles[0].weight;
+        let mut i = 0usize;
+        let mut counts = [0u16; N];
+        for _ in 0..N {
+            while pointer > cumulative && i + 1 < N {
+                i += 1;
+                cumulative += f.particles[i].weight;
+            }
+            counts[i] += 1;
+            pointer += step;
+        }
+        let mut hole = 0usize;
+        for src in 0..N {
+            for _ in 1..counts[src] {
+                while hole < N && counts[hole] != 0 {
+                    hole += 1;
+                }
+                if hole >= N {
+                    break;
+                }
+                f.particles[hole] = f.particles[src];
+                counts[hole] = 1;
+                hole += 1;
+            }
+        }
+        for p in f.particles.iter_mut() {
+            p.weight = 1.0 / N as f32;
+        }
+    }
+
     proptest! {
+        /// Counting the copies in the weights resamples exactly as a table of counts does,
+        /// whatever the weights (zeros and one dominant particle included).
+        #[test]
+        fn resampling_in_place_matches_the_table_of_counts(
+            raw in proptest::collection::vec(prop_oneof![Just(0.0f32), 0.0f32..1.0, Just(50.0)], 64),
+            seed in 0u64..1000,
+        ) {
+            let mut f = ParticleFilter::<64>::new(seed);
+            let total: f32 = raw.iter().sum::<f32>() + 1e-3;
+            for (i, p) in f.particles.iter_mut().enumerate() {
+                p.x = i as f32;
+                p.weight = (raw[i] + 1e-3 / 64.0) / total;
+            }
+            let mut reference = f.clone();
+            f.resample_systematic();
+            resample_with_counts(&mut reference);
+            prop_assert_eq!(f.particles, reference.particles);
+        }
+
         /// Systematic resampling gives a particle of weight w either ⌊Nw⌋ or ⌈Nw⌉ copies (one
         /// more or fewer at float rounding), and keeps N particles of equal weight.
         #[test]

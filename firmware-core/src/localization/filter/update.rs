@@ -40,6 +40,15 @@ fn robust_likelihood(d2: f32, floor: f32) -> f32 {
     }
 }
 
+/// The kinds of key in the filter's table of recent sightings (see `count_recent`): a
+/// landmark's reading (its id, kind 0), a teammate's single- or sequenced-colour marker, and a
+/// teammate's broadcast belief.
+const SINGLE_MARKER: u16 = 0x100;
+/// See [`SINGLE_MARKER`].
+const SEQUENCED_MARKER: u16 = 0x200;
+/// See [`SINGLE_MARKER`].
+const TEAMMATE_BELIEF: u16 = 0x300;
+
 /// Whether a sighting's target is where the map says (a static landmark: the range scale can be
 /// learned from it) or itself uncertain (a teammate).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,7 +160,7 @@ impl<const N: usize> ParticleFilter<N> {
         if tau > 0.0
             && let SightingTarget::Robot(id) = sighting.target
         {
-            let n = self.recent.count(u16::from(id.0), now, |_| tau);
+            let n = self.count_recent(TEAMMATE_BELIEF | u16::from(id.0), now);
             cov.xx *= n;
             cov.xy *= n;
             cov.yy *= n;
@@ -261,7 +270,7 @@ impl<const N: usize> ParticleFilter<N> {
             }
         };
         self.last_sighting = Some(now);
-        self.take_fix(kind.weight());
+        self.take_fix(kind.weight(), &cov, range);
         self.last_geometry = Some(SightingGeometry {
             target,
             target_sigma: fastmath::sqrt(fastmath::max(cov.max_eigenvalue(), 0.0)),
@@ -282,19 +291,32 @@ impl<const N: usize> ParticleFilter<N> {
         }
         let key = match (sighting.target, sighting.kind) {
             (SightingTarget::Landmark(id), _) => u16::from(id),
-            (SightingTarget::Robot(id), MarkerKind::SequencedColour) => 0x200 | u16::from(id.0),
-            (SightingTarget::Robot(id), _) => 0x100 | u16::from(id.0),
+            (SightingTarget::Robot(id), MarkerKind::SequencedColour) => {
+                SEQUENCED_MARKER | u16::from(id.0)
+            }
+            (SightingTarget::Robot(id), _) => SINGLE_MARKER | u16::from(id.0),
         };
+        let n = self.count_recent(key, now);
+        (1.0 - rho) + rho * n
+    }
+
+    /// Counts a sighting in the one table of recent sightings ([`Recent`]) and returns the
+    /// count. Its keys are a kind in the high byte (what the error that repeats is, and so its
+    /// correlation time) and an id in the low one; every call decays every entry, each with the
+    /// time of its kind.
+    ///
+    /// [`Recent`]: super::recent::Recent
+    fn count_recent(&mut self, key: u16, now: Instant) -> f32 {
         let c = &self.config;
         let taus = [
             c.landmark.correlation_time_s,
             c.single_colour.correlation_time_s,
             c.sequenced_colour.correlation_time_s,
+            c.teammate_error_time_s,
         ];
-        let n = self.recent_sightings.count(key, now, |k| {
+        self.recent.count(key, now, |k| {
             taus.get(usize::from(k >> 8)).copied().unwrap_or(0.0)
-        });
-        (1.0 - rho) + rho * n
+        })
     }
 
     /// Multiplies every weight by the robust likelihood of its squared Mahalanobis distance
