@@ -78,7 +78,7 @@ fn defaults(mode: Mode, seed: u64) -> ReplayConfig {
         learn_range_scale: true,
         command_delay_us: 0,
         teammate_error_time_s: 0.0,
-        calibration: mrclam::CALIBRATION,
+        calibration: mrclam::Odometry::Raw.calibration(),
         trace: false,
     }
 }
@@ -121,8 +121,21 @@ fn mrclam_figures_are_the_checked_in_ones() {
         expected["particles"], 128,
         "the headline is the firmware's count"
     );
-    assert_eq!(expected["odometry"], "learned");
+    assert_eq!(expected["odometry"], "raw");
     assert_eq!(expected["teammate_error_time_s"], 0.0);
+    // The odometry calibration is on by default only if it scores better on the held-out half.
+    let alternatives = expected["alternatives"].as_array().expect("alternatives");
+    let held_out = |name: &str| {
+        alternatives
+            .iter()
+            .find(|a| a["name"].as_str().is_some_and(|n| n.starts_with(name)))
+            .and_then(|a| a["score_second_half"].as_f64())
+            .unwrap_or_else(|| panic!("no alternative {name:?} scored on the second half"))
+    };
+    assert!(
+        held_out("distance and turn scales learned") >= held_out("the defaults"),
+        "calibrating the odometry scores better on the second half: it must be the default"
+    );
     let seed = expected["seeds"][0].as_u64().expect("seeds");
     let vicon = mrclam::measure_residuals(&data, Span::Whole, false);
     let runs = mrclam::replay_seeds(&data, &defaults(Mode::Paper, seed), &[seed]).expect("replay");
@@ -192,19 +205,7 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
                 r.mode,
                 x.robot
             );
-            if x.independent {
-                // The learned distance scale moves from 1 toward Vicon's.
-                let truth = vicon.robots[usize::from(x.robot) - 1]
-                    .factors
-                    .distance_scale;
-                let learned = f64::from(x.odometry.distance_scale);
-                assert!(
-                    (learned - truth).abs() < (1.0 - truth).abs(),
-                    "robot {}: learned {learned}, Vicon {truth}",
-                    x.robot
-                );
-                assert!(x.calibration_segments.0 > 50, "{x:?}");
-            } else {
+            if !x.independent {
                 assert_eq!(
                     x.range_scale, 1.0,
                     "dependent robots see no landmarks: {x:?}"
@@ -213,5 +214,30 @@ fn mrclam_dataset6_independent_and_dependent_robots_localize() {
         }
         // Every pose broadcast reached the four other robots through the protocol.
         assert!(r.frames_accepted > 35_000, "{}", r.frames_accepted);
+    }
+}
+
+/// With `--odometry learned` (off by default), the independent robots' learned distance scale
+/// moves from 1 toward Vicon's, from many segments between landmark fixes.
+#[test]
+fn the_independent_robots_learn_their_distance_scale_toward_vicons() {
+    let Some(data) = dataset() else { return };
+    let vicon = mrclam::measure_residuals(&data, Span::Whole, false);
+    let config = ReplayConfig {
+        calibration: mrclam::Odometry::Learned.calibration(),
+        ..defaults(Mode::Paper, 1)
+    };
+    let r = mrclam::replay(&data, &config).expect("replay");
+    for x in r.robots.iter().filter(|x| x.independent) {
+        let truth = vicon.robots[usize::from(x.robot) - 1]
+            .factors
+            .distance_scale;
+        let learned = f64::from(x.odometry.distance_scale);
+        assert!(
+            (learned - truth).abs() < (1.0 - truth).abs(),
+            "robot {}: learned {learned}, Vicon {truth}",
+            x.robot
+        );
+        assert!(x.calibration_segments.0 > 50, "{x:?}");
     }
 }

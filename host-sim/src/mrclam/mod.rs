@@ -87,9 +87,10 @@ pub struct Args {
     /// actuation latency; 0 by default).
     #[arg(long, default_value_t = 0)]
     pub command_delay_ms: u32,
-    /// The odometry: calibrated online, distance and turn scales (the default), those and the
-    /// heading drift, or as reported.
-    #[arg(long, value_enum, default_value_t = Odometry::Learned)]
+    /// The odometry: as reported (the default: calibrating it online scores worse on the
+    /// held-out second half, `host-sim/expected/mrclam.json`'s alternatives), or calibrated
+    /// online, distance and turn scales, or those and the heading drift.
+    #[arg(long, value_enum, default_value_t = Odometry::Raw)]
     pub odometry: Odometry,
     /// The correlation time of a teammate's belief error, seconds
     /// (`FilterConfig::teammate_error_time_s`; 0, off, by default).
@@ -103,8 +104,8 @@ pub struct Args {
     /// figures: means, spreads and every seed's.
     #[arg(long, default_value_t = 1)]
     pub seeds: u64,
-    /// Also replay the alternatives the defaults were chosen against (raw odometry, the heading
-    /// drift learned, the teammate error time, 512 particles) over the same seeds.
+    /// Also replay the alternatives the defaults were chosen against (the other odometries, the
+    /// teammate error time, 512 particles) over the same seeds, each scored on both halves.
     #[arg(long)]
     pub compare: bool,
     /// Write the figures of `--seeds` to this file (the checked-in one is
@@ -140,6 +141,17 @@ impl Odometry {
             Odometry::Learned => CALIBRATION,
             Odometry::LearnedWithDrift => CALIBRATION_WITH_DRIFT,
             Odometry::Raw => firmware_core::localization::CalibrationConfig::OFF,
+        }
+    }
+
+    /// The alternative's name in the choice table.
+    fn choice(self) -> &'static str {
+        match self {
+            Odometry::Learned => "distance and turn scales learned (`--odometry learned`)",
+            Odometry::LearnedWithDrift => {
+                "heading drift learned too (`--odometry learned-with-drift`)"
+            }
+            Odometry::Raw => "odometry as reported (`--odometry raw`)",
         }
     }
 
@@ -286,23 +298,10 @@ fn many_seeds(args: &Args, data: &Dataset) -> anyhow::Result<serde_json::Value> 
         &vicon,
     );
     let mut alternatives = Vec::new();
+    let mut learned_factors = None;
     if args.compare {
         let mut candidates: Vec<(String, ReplayConfig)> = vec![
             ("the defaults".into(), base),
-            (
-                "odometry as reported (`--odometry raw`)".into(),
-                ReplayConfig {
-                    calibration: Odometry::Raw.calibration(),
-                    ..base
-                },
-            ),
-            (
-                "heading drift learned too (`--odometry learned-with-drift`)".into(),
-                ReplayConfig {
-                    calibration: Odometry::LearnedWithDrift.calibration(),
-                    ..base
-                },
-            ),
             (
                 "teammate error time 10 s (`--teammate-error-time-s 10`)".into(),
                 ReplayConfig {
@@ -311,6 +310,21 @@ fn many_seeds(args: &Args, data: &Dataset) -> anyhow::Result<serde_json::Value> 
                 },
             ),
         ];
+        // Every odometry the defaults do not use.
+        for odometry in [Odometry::Raw, Odometry::Learned, Odometry::LearnedWithDrift] {
+            if odometry != args.odometry {
+                candidates.insert(
+                    candidates.len() - 1,
+                    (
+                        odometry.choice().into(),
+                        ReplayConfig {
+                            calibration: odometry.calibration(),
+                            ..base
+                        },
+                    ),
+                );
+            }
+        }
         if args.particles != 512 {
             candidates.push((
                 "512 particles (`--particles 512`)".into(),
@@ -336,13 +350,20 @@ fn many_seeds(args: &Args, data: &Dataset) -> anyhow::Result<serde_json::Value> 
                     &vicon,
                 )
             };
+            if config.calibration == Odometry::Learned.calibration()
+                && args.odometry == Odometry::Raw
+            {
+                learned_factors = Some(summary["odometry_factors"].clone());
+            }
             let first = headline(&summary, Span::FirstHalf)?;
+            let second = headline(&summary, Span::SecondHalf)?;
             alternatives.push(serde_json::json!({
                 "name": name,
                 "first_half": first,
                 "whole": headline(&summary, Span::Whole)?,
-                "second_half": headline(&summary, Span::SecondHalf)?,
+                "second_half": second,
                 "score": round4(choice_score(&first)),
+                "score_second_half": round4(choice_score(&second)),
             }));
         }
     }
@@ -357,6 +378,9 @@ fn many_seeds(args: &Args, data: &Dataset) -> anyhow::Result<serde_json::Value> 
     });
     if let (Some(o), serde_json::Value::Object(s)) = (out.as_object_mut(), settings(args)) {
         o.extend(s);
+    }
+    if let (Some(o), Some(f)) = (out.as_object_mut(), learned_factors) {
+        o.insert("learned_odometry_factors".into(), f);
     }
     Ok(out)
 }

@@ -162,26 +162,25 @@ pub const MEASURED: Measured = Measured {
     gap_drift_m: 0.14,
 };
 
-/// How the replay's filters learn their odometry factors by default
-/// ([`firmware_core::localization::OdometryCalibration`]):
+/// How the replay's filters learn their odometry factors with `--odometry learned`
+/// ([`firmware_core::localization::OdometryCalibration`]; off by default, since it scores worse
+/// than the odometry as reported on the held-out second half):
 ///
 /// - the prior σ of the distance and turn scales is 0.1, odometry "good to about 10 %" as
 ///   `FilterConfig::DEFAULT` assumes (Vicon puts MRCLAM's robots at 0.92 to 0.98);
-/// - the heading drift is not learned: on the first half of dataset 6 (12 seeds, 128
-///   particles) learning it too made robot 1 worse than learning the two scales alone, so the
-///   data does not support it (`--odometry learned-with-drift` learns it, with a prior of
-///   0.1 rad/m);
-/// - each factor may wander by 1 % per 100 m driven (a variance of 10⁻⁶ per metre): a stated
+/// - the heading drift is not learned (`--odometry learned-with-drift` learns it, with a
+///   prior of 0.1 rad/m; `host-sim/expected/mrclam.json` compares the three);
+/// - each factor may wander by 1 % per 100 m driven (10⁻⁴ of its prior variance per metre): a stated
 ///   assumption that wheels and floors change slowly, which keeps the learning from freezing.
 pub const CALIBRATION: CalibrationConfig = CalibrationConfig {
     prior_sigma: [0.1, 0.1, 0.0],
-    wander_per_m: [1e-6; 3],
+    wander_per_m: 1e-4,
 };
 
 /// [`CALIBRATION`] with the heading drift learned too.
 pub const CALIBRATION_WITH_DRIFT: CalibrationConfig = CalibrationConfig {
     prior_sigma: [0.1, 0.1, 0.1],
-    wander_per_m: [1e-6; 3],
+    wander_per_m: 1e-4,
 };
 
 /// The filter configuration used on MRCLAM, for both roles and every particle count, from

@@ -337,13 +337,24 @@ pub fn readme_tables(figures: &Value) -> anyhow::Result<String> {
             mark(second[k], TARGETS[k] * 1.1),
         ));
     }
-    out.push_str(
-        "\nOdometry factors: learned online by the end of the run (every-teammate mode, mean over \
-         seeds), against Vicon's (least squares over the whole run, `--residuals`).\n\n\
+    // The factors of a configuration that learns them: the defaults', or the alternative's
+    // that `--compare` adds when the defaults do not.
+    let (factors, which) = match figures["learned_odometry_factors"].as_array() {
+        Some(f) => (f.as_slice(), " with `--odometry learned`"),
+        None => (
+            main["odometry_factors"]
+                .as_array()
+                .map_or(&[][..], Vec::as_slice),
+            "",
+        ),
+    };
+    out.push_str(&format!(
+        "\nOdometry factors{which}: learned online by the end of the run (every-teammate mode, \
+         mean over seeds), against Vicon's (least squares over the whole run, `--residuals`).\n\n\
          | robot | distance scale: learned / Vicon | turn scale: learned / Vicon | Vicon's heading drift, rad/m | segments learned from / rejected |\n\
          | --- | ---: | ---: | ---: | ---: |\n",
-    );
-    for f in main["odometry_factors"].as_array().into_iter().flatten() {
+    ));
+    for f in factors {
         out.push_str(&format!(
             "| {} | {} / {} | {} / {} | {} | {:.0} / {:.0} |\n",
             f["robot"],
@@ -358,21 +369,24 @@ pub fn readme_tables(figures: &Value) -> anyhow::Result<String> {
     }
     if let Some(alts) = figures["alternatives"].as_array() {
         out.push_str(
-            "\nThe choices, made on the first half (means over the seeds; the score is the mean of \
-             the four figures over their targets, lower is better):\n\n\
-             | configuration | robot 1 | robot 2 | paper mode | every teammate | score |\n\
-             | --- | ---: | ---: | ---: | ---: | ---: |\n",
+            "\nThe choices (means over the seeds; the score is the mean of the four figures over \
+             their targets, lower is better): the figures and score of the first half, where \
+             choices are made, and the score of the second. The odometry calibration is on by \
+             default only if it scores better on the second half (issue 16).\n\n\
+             | configuration | robot 1 | robot 2 | paper mode | every teammate | score | second half's score |\n\
+             | --- | ---: | ---: | ---: | ---: | ---: | ---: |\n",
         );
         for a in alts {
             let f = &a["first_half"];
             out.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} |\n",
                 a["name"].as_str().unwrap_or("?"),
                 f3(&f[0]),
                 f3(&f[1]),
                 f3(&f[2]),
                 f3(&f[3]),
                 f3(&a["score"]),
+                f3(&a["score_second_half"]),
             ));
         }
     }
