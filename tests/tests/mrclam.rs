@@ -184,7 +184,6 @@ fn both_modes(data: &mrclam::Dataset) -> [ReplayResult; 2] {
 #[test]
 fn mrclam_dataset6_independent_and_dependent_robots_localize() {
     let Some(data) = dataset() else { return };
-    let vicon = mrclam::measure_residuals(&data, Span::Whole, false);
     for r in both_modes(&data) {
         for x in &r.robots {
             let w = x.figures(Span::Whole);
