@@ -2,7 +2,7 @@
 //! moving landmarks (eq. 4), measurement models, and landmark-recognition validity q(t).
 //!
 //! One [`ParticleFilter`] per robot, `N` particles in static storage (64 to 512, checked at
-//! compile time; 26 bytes each). Per control step the Controller calls:
+//! compile time; 24 bytes each). Per control step the Controller calls:
 //!
 //! 1. [`ParticleFilter::predict`] with the step's odometry (eq. 2);
 //! 2. [`ParticleFilter::update`] once per sighting (at most [`crate::config::MAX_SIGHTINGS`]):
@@ -71,13 +71,20 @@
 //! report the observer to the teammate (each robot uses only what it sees itself).
 
 mod belief;
+mod calibration;
+mod config;
 mod filter;
 mod map;
 
 pub use belief::{BeliefError, BeliefSummary, Covariance2, TeammateBelief, quantize_covariance};
+pub use calibration::{
+    CalibrationConfig, DRIFT_LIMIT, Fix, FixOutcome, GATE, OdometryCalibration, OdometryFactors,
+    SCALE_RANGE,
+};
+pub use config::{ConfigError, FilterConfig, MotionNoise, SensorNoise};
 pub use filter::{
-    ConfigError, Estimate, FilterConfig, InitError, MAX_COORD_M, MAX_PARTICLES, MAX_SPREAD,
-    MAX_STEP_M, MAX_STEP_RAD, MIN_PARTICLES, MotionNoise, ParticleFilter, PredictError,
-    RECENT_TEAMMATES, ResampleOutcome, SensorNoise, UpdateError, UpdateReport,
+    Estimate, InitError, MAX_COORD_M, MAX_PARTICLES, MAX_SPREAD, MAX_STEP_M, MAX_STEP_RAD,
+    MIN_PARTICLES, ParticleFilter, PredictError, RECENT_TARGETS, ResampleOutcome, UpdateError,
+    UpdateReport,
 };
 pub use map::{Bounds, Landmark, LandmarkMap, MapError};
