@@ -245,6 +245,7 @@ impl Obstacle {
     }
 
     /// The shape.
+    #[inline(always)] // In the avoider's inner loops: a call there costs more than the shape.
     pub fn shape(&self) -> Shape {
         if self.a == self.b {
             Shape::Circle {
