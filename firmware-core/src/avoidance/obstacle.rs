@@ -245,9 +245,11 @@ impl Obstacle {
     }
 
     /// The shape.
-    #[inline(always)] // In the avoider's inner loops: a call there costs more than the shape.
+    // In the avoider's inner loops (every pair of obstacles): inlined, and the ends compared by
+    // coordinate (nalgebra's `==` iterates over the storage and is not inlined at opt-level s).
+    #[inline(always)]
     pub fn shape(&self) -> Shape {
-        if self.a == self.b {
+        if self.a.x == self.b.x && self.a.y == self.b.y {
             Shape::Circle {
                 centre: self.a,
                 radius: self.size,

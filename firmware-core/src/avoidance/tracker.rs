@@ -123,13 +123,13 @@ fn lag_ms(d: Duration) -> u16 {
 /// Millimetres of a radius `r` (metres), rounded up (an object is never taken as smaller),
 /// within u16.
 fn radius_mm(r: f32) -> u16 {
-    let mm = libm::ceilf(r * 1000.0);
-    if mm.is_nan() || mm <= 0.0 {
-        0
-    } else if mm >= f32::from(u16::MAX) {
-        u16::MAX
+    let mm = r * 1000.0;
+    // `as` truncates and saturates (NaN and negatives to 0): one up where it cut something off.
+    let cut = mm as u16;
+    if f32::from(cut) < mm {
+        cut.saturating_add(1)
     } else {
-        mm as u16
+        cut
     }
 }
 
@@ -481,5 +481,53 @@ mod tests {
             0.25,
         );
         assert_eq!(tr.tracks().len(), 1);
+    }
+}
+
+#[cfg(test)]
+mod compact {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// A track's radius is the measured one to the millimetre above, never below it.
+        #[test]
+        fn radius_is_kept_to_the_millimetre_above(r in 0.0f32..60.0) {
+            let kept = f32::from(radius_mm(r)) * 1.0e-3;
+            prop_assert!(kept >= r - 1e-6 && kept - r < 1.0e-3 + 1e-6, "{r} kept as {kept}");
+        }
+
+        /// The identity's time is its last confirmation however many sightings followed, up to
+        /// the lag's reach.
+        #[test]
+        fn identity_time_survives_later_sightings(gaps in proptest::collection::vec(1i64..400, 1..40)) {
+            let mut tracker = Tracker::new();
+            let params = TrackerParams::default();
+            let mut now = Instant::from_millis(1_000);
+            tracker.observe_identified(now, &params, RobotId(3), Vec2::new(1.0, 0.0), 0.2);
+            let confirmed = now;
+            for g in gaps {
+                now += Duration::from_millis(g);
+                let mut scan = Obstacles::new();
+                let post = Obstacle::circle(ObstacleSource::Scan, Vec2::new(1.0, 0.0), 0.2);
+                prop_assert!(post.is_ok_and(|o| scan.push(o).is_ok()));
+                let _ = tracker.update(now, &params, 0.3, &mut scan);
+            }
+            let t = tracker.tracks().first().copied();
+            if let Some(t) = t.filter(|t| t.teammate.is_some()) {
+                let lag = (t.last_seen - confirmed).micros();
+                if lag <= i64::from(u16::MAX) * 1000 {
+                    prop_assert_eq!(t.identified_at(), confirmed);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn odd_radii_are_clamped_not_wrapped() {
+        assert_eq!(radius_mm(f32::NAN), 0);
+        assert_eq!(radius_mm(-1.0), 0);
+        assert_eq!(radius_mm(1.0e6), u16::MAX);
+        assert_eq!(radius_mm(0.25), 250);
     }
 }
