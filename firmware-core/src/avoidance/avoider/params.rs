@@ -6,7 +6,7 @@ use crate::time::Duration;
 use core::fmt;
 
 /// The avoider's parameters, SI units. [`AvoiderParams::default`] suits a Pioneer-class robot
-/// (0.25 m radius, 0.5 m/s); [`Avoider::new_checked`] validates them.
+/// (0.25 m radius, 0.5 m/s); [`Avoider::new_checked`](super::Avoider::new_checked) validates them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AvoiderParams {
     /// The robot's radius, metres.

@@ -12,7 +12,7 @@
 //! each as thick as its points' largest deviation from it plus `inflate`. Either way **every point
 //! of the scan lies inside an extracted obstacle**, so the avoider's clearance to the obstacles is a
 //! clearance to what the laser saw. All in static memory (one cluster's points on the stack,
-//! [`MAX_SCAN_BEAMS`] at most); if the store fills, the nearest obstacles are kept.
+//! [`MAX_SCAN_BEAMS`](crate::config::MAX_SCAN_BEAMS) at most); if the store fills, the nearest obstacles are kept.
 //!
 //! # Narrow passages ([`detect_narrow_passage`])
 //! The free width ahead is measured in a corridor along the direction of travel, `lookahead` long
