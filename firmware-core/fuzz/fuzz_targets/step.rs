@@ -732,9 +732,7 @@ fn run(input: &Run) {
                 external_pose: step
                     .external_pose
                     .map(|(x, y, t)| Pose::new(x.f(), y.f(), t.f())),
-                contact: step.contact.map(|b| Contact {
-                    bearing_rad: b.f(),
-                }),
+                contact: step.contact.map(|b| Contact { bearing_rad: b.f() }),
             };
             let out = firmware("step", || robot.step(now, &inputs));
             check_outputs(&spec, &out, &mut observer);

@@ -64,8 +64,8 @@ pub use avoider::{Avoider, AvoiderParams, ESCAPE_RUNGS, ParamsError, Steer, Stuc
 pub use geom::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S};
 pub use limit_cycle::{LimitCycle, LimitCycleError, Rotation, time_variable_radius};
 pub use obstacle::{
-    Characters, CycleFactors, DEFAULT_GAMMA, DEFAULT_RHO, MAX_EXTRAPOLATION_S, Obstacle, ObstacleError, ObstacleSource,
-    Obstacles, Shape,
+    Characters, CycleFactors, DEFAULT_GAMMA, DEFAULT_RHO, MAX_EXTRAPOLATION_S, Obstacle,
+    ObstacleError, ObstacleSource, Obstacles, Shape,
 };
 pub use tracker::{Track, Tracker, TrackerParams};
 

@@ -414,8 +414,7 @@ impl<const N: usize> Controller<N> {
                     self.holding = true;
                     Demand::Pose(pose)
                 }
-                lost::LostGoal::GoTo(place) => {
-                    self.demand(
+                lost::LostGoal::GoTo(place) => self.demand(
                     now,
                     estimate,
                     Some(place),
@@ -425,8 +424,7 @@ impl<const N: usize> Controller<N> {
                     inputs.contact,
                     blind,
                     &mut events,
-                )
-                }
+                ),
             }
         } else {
             let look = self.look_heading(estimate, &live);
