@@ -30,7 +30,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::scenario::{BodyOverrides, Scenario};
+use crate::scenario::{BodyOverrides, Scenario, Shape};
 use crate::sim::Simulation;
 
 /// Arguments of `host-sim family`.
@@ -56,17 +56,13 @@ pub struct Args {
     pub quiet: bool,
 }
 
-/// The shapes a sequence is drawn from.
-const SHAPES: [&str; 8] = [
-    "line",
-    "column",
-    "circle",
-    "rectangle",
-    "diamond",
-    "triangle",
-    "wedge",
-    "grid",
-];
+/// The name of a shape in a scenario file (the snake-case name its serde derive gives).
+fn shape_name(shape: Shape) -> String {
+    serde_json::to_value(shape)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_default()
+}
 /// Eq. 10's gain for every scene.
 const EPSILON: f64 = 0.25;
 /// The slot, seconds.
@@ -125,9 +121,10 @@ pub fn scene(seed: u64, k: usize) -> anyhow::Result<Scene> {
     let shape_count: usize = rng.random_range(2..=3);
     let mut shapes: Vec<String> = Vec::new();
     while shapes.len() < shape_count {
-        let s = SHAPES[rng.random_range(0..SHAPES.len())];
-        if shapes.last().is_none_or(|l| l != s) {
-            shapes.push(s.to_string());
+        // A sequence draws from every named shape (`Shape::NAMED`).
+        let s = shape_name(Shape::NAMED[rng.random_range(0..Shape::NAMED.len())]);
+        if shapes.last().is_none_or(|l| *l != s) {
+            shapes.push(s);
         }
     }
     // The start area holds the team at about one spacing a robot.

@@ -176,6 +176,21 @@ pub enum Shape {
     Custom,
 }
 
+impl Shape {
+    /// Every shape a [`FormationCommand`] names by itself: all but [`Shape::Custom`], which needs
+    /// its offsets. The one list of them (tests, generators and the fuzzer draw from it).
+    pub const NAMED: [Shape; 8] = [
+        Shape::Line,
+        Shape::Column,
+        Shape::Circle,
+        Shape::Rectangle,
+        Shape::Diamond,
+        Shape::Triangle,
+        Shape::Wedge,
+        Shape::Grid,
+    ];
+}
+
 /// Switch the team to a formation, all at once at `effective_period`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FormationCommand {

@@ -153,8 +153,7 @@ proptest! {
     #[test]
     fn theorem_1_converges_inside_zero_two(
         n in 2usize..16, eps in 0.05f64..1.95, seed in any::<u64>(),
-        shape in prop::sample::select(vec![Shape::Line, Shape::Circle, Shape::Rectangle,
-            Shape::Diamond, Shape::Triangle, Shape::Wedge, Shape::Grid, Shape::Column]),
+        shape in prop::sample::select(Shape::NAMED.to_vec()),
     ) {
         let mut rng = Rng::new(seed);
         let f = formation_f64(shape, n, 1.0);

@@ -286,17 +286,11 @@ mod robustness {
             any::<u32>(),
         )
             .prop_map(|(slot, x, y, q, a, shape, members, period)| {
-                let shapes = [
-                    Shape::Line,
-                    Shape::Column,
-                    Shape::Circle,
-                    Shape::Rectangle,
-                    Shape::Diamond,
-                    Shape::Triangle,
-                    Shape::Wedge,
-                    Shape::Grid,
-                    Shape::Custom,
-                ];
+                let shapes: Vec<Shape> = Shape::NAMED
+                    .iter()
+                    .copied()
+                    .chain([Shape::Custom])
+                    .collect();
                 // Poses come at slots a clock could plausibly be at; the rest anywhere.
                 let at = if slot % 4 == 0 { slot / 4 % 64 } else { slot };
                 let message = match slot % 4 {

@@ -379,17 +379,7 @@ fn body(legged: bool) -> protocol::Body {
 
 /// The named shapes (not `Custom`, which needs offsets).
 fn shape(k: u8) -> Shape {
-    const SHAPES: [Shape; 8] = [
-        Shape::Line,
-        Shape::Column,
-        Shape::Circle,
-        Shape::Rectangle,
-        Shape::Diamond,
-        Shape::Triangle,
-        Shape::Wedge,
-        Shape::Grid,
-    ];
-    SHAPES[k as usize % SHAPES.len()]
+    Shape::NAMED[k as usize % Shape::NAMED.len()]
 }
 
 /// Any shape, `Custom` included, as a wire value.

@@ -463,16 +463,7 @@ mod tests {
     use super::*;
     use approx::assert_abs_diff_eq;
 
-    const ALL: [Shape; 8] = [
-        Shape::Line,
-        Shape::Column,
-        Shape::Circle,
-        Shape::Rectangle,
-        Shape::Diamond,
-        Shape::Triangle,
-        Shape::Wedge,
-        Shape::Grid,
-    ];
+    const ALL: [Shape; 8] = Shape::NAMED;
 
     fn min_spacing(f: &Formation) -> f32 {
         let o = f.offsets();

@@ -31,17 +31,13 @@ pub fn body() -> impl Strategy<Value = Body> {
     prop_oneof![Just(Body::Wheeled), Just(Body::Legged)]
 }
 pub fn shape() -> impl Strategy<Value = Shape> {
-    prop_oneof![
-        Just(Shape::Line),
-        Just(Shape::Column),
-        Just(Shape::Circle),
-        Just(Shape::Rectangle),
-        Just(Shape::Diamond),
-        Just(Shape::Triangle),
-        Just(Shape::Wedge),
-        Just(Shape::Grid),
-        Just(Shape::Custom),
-    ]
+    prop::sample::select(
+        Shape::NAMED
+            .iter()
+            .copied()
+            .chain([Shape::Custom])
+            .collect::<Vec<_>>(),
+    )
 }
 pub fn uncertainty() -> impl Strategy<Value = PoseUncertainty> {
     (any::<u8>(), any::<u8>(), Correlation::CODES).prop_map(|(x, y, r)| PoseUncertainty {
