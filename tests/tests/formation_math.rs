@@ -41,6 +41,34 @@ fn coords(x: &[V], k: usize) -> nalgebra::DVector<f64> {
     nalgebra::DVector::from_iterator(x.len(), x.iter().map(|v| v[k]))
 }
 
+/// Eqs. 11, 13 and 15 (and every other slot of a period): one slot of `math::slot` is
+/// X_t = (I + εL_r) X_{t-1} - εL_r f, the broadcaster r = 1, 2, ..., N in turn.
+#[test]
+fn eqs_11_to_15_each_slot_is_the_matrix_step() {
+    let mut rng = Rng::new(1115);
+    for &(n, eps) in &[(2usize, 0.3f64), (3, 0.5), (6, 1.2), (9, 0.05), (16, 1.95)] {
+        let f = formation_f64(Shape::Rectangle, n, 1.5);
+        let mut x = random_team(&mut rng, n, 8.0);
+        for r in 0..n {
+            let before = x.clone();
+            math::slot(&mut x, &f, r, eps).unwrap();
+            let a = factor(n, r, eps);
+            let l = (&a - DMatrix::<f64>::identity(n, n)) / eps; // L_r
+            for k in 0..2 {
+                let want = &a * coords(&before, k) - &l * coords(&f, k) * eps;
+                for i in 0..n {
+                    assert!(
+                        (want[i] - x[i][k]).abs() < 1e-9,
+                        "n={n} eps={eps} r={r} i={i}: {} vs {}",
+                        want[i],
+                        x[i][k]
+                    );
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn eq_21_closed_form_matches_the_iteration() {
     let mut rng = Rng::new(21);

@@ -100,7 +100,10 @@ where
 }
 
 /// One slot of eq. 16: robot `r` holds still and broadcasts, every other robot i sets
-/// x̄_i ← x̄_i + ε((x̄_r - f_r) - (x̄_i - f_i)).
+/// x̄_i ← x̄_i + ε((x̄_r - f_r) - (x̄_i - f_i)). The paper writes the slots of the first period
+/// out one by one: robot-wise, eq. 10 (r = 1), eq. 12 (r = 2) and eq. 14 (r = N); as the team's
+/// state, X_t = (I + εL_r) X_{t-1} - εL_r f, eq. 11 (r = 1), eq. 13 (r = 2) and eq. 15 (r = N).
+/// Checked against that matrix form in `tests/formation_math.rs`.
 ///
 /// # Errors
 /// [`MathError`] for mismatched lengths or `r` out of range; nothing is changed then.
@@ -144,7 +147,8 @@ where
     Ok(updated)
 }
 
-/// One period (Definition 4): slots with broadcasters 0, 1, ..., N - 1 in turn.
+/// One period (Definition 4): slots with broadcasters 0, 1, ..., N - 1 in turn (eqs. 11, 13,
+/// ..., 15 in sequence, the schedule r(t) of eq. 17).
 ///
 /// # Errors
 /// [`MathError::LengthMismatch`].
