@@ -201,7 +201,8 @@ fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
 
 /// Sorts the passage detector's words ascending: a Shell sort (Ciura's gaps), in place. At most
 /// [`MAX_SCAN_BEAMS`] words, and beams come in angular order, mostly near their place already;
-/// core's `sort_unstable` is no faster here and costs some 8 KB of flash on a Cortex-M4F.
+/// core's `sort_unstable` is no faster here and brings its pattern-defeating quicksort into flash
+/// (see the flash figure of `firmware-mcu/expected/budget.json`).
 pub(super) fn sort_words(v: &mut [i32]) {
     for gap in [57, 23, 10, 4, 1] {
         for i in gap..v.len() {
