@@ -63,16 +63,22 @@ pub struct TrackerParams {
     pub max_coast: Duration,
 }
 
+impl TrackerParams {
+    /// Objects up to 1.5 m/s, a 0.15 m gate, α = 0.5, velocities used after 3 matches and above
+    /// 0.08 m/s, tracks dropped after 0.6 s unseen.
+    pub const DEFAULT: Self = Self {
+        max_speed: 1.5,
+        gate_m: 0.15,
+        alpha: 0.5,
+        confirm_hits: 3,
+        still_speed: 0.08,
+        max_coast: Duration::from_millis(600),
+    };
+}
+
 impl Default for TrackerParams {
     fn default() -> Self {
-        Self {
-            max_speed: 1.5,
-            gate_m: 0.15,
-            alpha: 0.5,
-            confirm_hits: 3,
-            still_speed: 0.08,
-            max_coast: Duration::from_millis(600),
-        }
+        Self::DEFAULT
     }
 }
 
@@ -387,14 +393,7 @@ mod tests {
     use super::*;
 
     const TAU: f32 = 0.3;
-    const P: TrackerParams = TrackerParams {
-        max_speed: 1.5,
-        gate_m: 0.15,
-        alpha: 0.5,
-        confirm_hits: 3,
-        still_speed: 0.08,
-        max_coast: Duration::from_millis(600),
-    };
+    const P: TrackerParams = TrackerParams::DEFAULT;
 
     fn scan_of(circles: &[(Vec2, f32)]) -> Obstacles {
         let mut o = Obstacles::new();
