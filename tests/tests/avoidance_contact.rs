@@ -296,3 +296,66 @@ localization = { tracker = { noise_m = 0.01 } }
     assert_eq!(blind, 1);
     assert!(moved < 0.3, "the blind robot drove on: {moved} m");
 }
+
+/// A robot without a laser whose goal lies, in truth, where a parked teammate stands, though in
+/// the beliefs the teammate is `error` metres beyond it: it touches the teammate once, and not
+/// again. The touch measured where the teammate is; the goal is then kept outside it. Over a
+/// family: errors of 0.3-0.5 m, approaches from three sides, an Aibo and a Pioneer without a
+/// laser as the mover, the teammate on three bearings from the origin (its belief is off along
+/// that bearing).
+#[test]
+fn a_touched_teammate_is_not_touched_again() {
+    let mut repeated = Vec::new();
+    for bearing in [90.0f64, 30.0, 200.0] {
+        let r_hat = (bearing.to_radians().cos(), bearing.to_radians().sin());
+        let parked = (5.0 * r_hat.0, 5.0 * r_hat.1);
+        for error in [0.3, 0.4, 0.5] {
+            let bias = error / 5.0;
+            // The goal 0.2 m from the teammate's centre, on the side away from its belief: an
+            // Aibo there overlaps it; in the beliefs the gap is 0.2 m + the error.
+            let goal = (parked.0 - 0.2 * r_hat.0, parked.1 - 0.2 * r_hat.1);
+            for approach in [0.0f64, 90.0, 180.0] {
+                let a = (bearing + 180.0 + approach - 90.0).to_radians();
+                let start = (goal.0 - 2.5 * a.cos(), goal.1 - 2.5 * a.sin());
+                for body in ["aibo", "pioneer"] {
+                    let text = format!(
+                        r#"name = "retouch"
+duration_s = 40
+control_hz = 20
+mode = "goals"
+[[robots]]
+name = "T"
+role = "dependent"
+body = "aibo"
+start = {{ x = {:.3}, y = {:.3}, theta_deg = 0 }}
+goal = {{ x = {:.3}, y = {:.3} }}
+localization = {{ tracker = {{ noise_m = 0.01, bias = {bias} }} }}
+[[robots]]
+name = "M"
+role = "dependent"
+body = "{body}"
+start = {{ x = {:.3}, y = {:.3}, theta_deg = {:.1} }}
+goal = {{ x = {:.3}, y = {:.3} }}
+localization = {{ tracker = {{ noise_m = 0.01, bias = 0.0 }} }}
+"#,
+                        parked.0,
+                        parked.1,
+                        parked.0 * (1.0 + bias),
+                        parked.1 * (1.0 + bias),
+                        start.0,
+                        start.1,
+                        a.to_degrees().rem_euclid(360.0),
+                        goal.0,
+                        goal.1
+                    );
+                    let sim = run(&text);
+                    if sim.metrics.collisions > 1 {
+                        repeated.push((bearing, error, approach, body, sim.metrics.collisions));
+                    }
+                }
+            }
+        }
+    }
+    println!("touched the same teammate again in {repeated:?}");
+    assert!(repeated.is_empty(), "touched again: {repeated:?}");
+}

@@ -136,10 +136,12 @@ pub struct TeammateAvoidance {
     /// σ (each worst-axis σ bounds its projection); k = 2 covers 97.7 % of it on the side that
     /// matters.
     pub sigma_k: f32,
-    /// The most that inflation adds, metres: the safety margin's own size, so that a teammate's
-    /// clearance at most doubles. A teammate whose σ is larger (or unknown) is placed no better
-    /// by its heartbeat, and a disc grown further pushes the formation's neighbouring targets
-    /// away (the team no longer converges); this robot's laser, camera and bumpers take over.
+    /// The most that inflation adds for a robot with a laser, metres: the safety margin's own
+    /// size, so that a teammate's clearance at most doubles. A teammate whose σ is larger (or
+    /// unknown) is placed no better by its heartbeat, and a disc grown further pushes the
+    /// formation's neighbouring targets away (the team no longer converges); this robot's laser,
+    /// camera and bumpers take over. A robot without a laser (no scan within `blind_after`) has
+    /// only its bumpers for a teammate whose marker it does not see: it keeps the whole term.
     pub inflation_cap_m: f32,
     /// Slack of the association gate beyond k·σ, metres: a fitted centre's error plus a
     /// heartbeat's extrapolation error over its age.
@@ -176,19 +178,25 @@ pub struct ContactPolicy {
     /// This many contacts with one body within the window, or a contact that backing off does
     /// not clear, make the robot pinned: it reports it and stops pushing.
     pub pinned_after: u8,
-    /// How long the place of a touch is avoided as measured.
+    /// How long the place of a touch is avoided as measured (times the contacts with it in the
+    /// repeat window). A touched teammate's correction is kept until the next touch of it.
     pub memory: Duration,
+    /// How far a bumper reading's bearing may be from the touch's, radians: half a segment of
+    /// the bumper ring (a reading names the middle of the segment pressed). A touched teammate's
+    /// corrected disc grows by what that error makes of its place, (R_me + R_them)·sin of it.
+    pub bearing_error_rad: f32,
 }
 
 impl ContactPolicy {
     /// Back off 0.2 m at 0.15 m/s; repeats within 10 s are reported, three make a pinned robot;
-    /// a touch is remembered for 3 s.
+    /// a touched place is remembered for 3 s; bumpers of eight segments round the body (π/8).
     pub const DEFAULT: Self = Self {
         backoff_m: 0.2,
         backoff_speed: 0.15,
         repeat_window: Duration::from_secs(10),
         pinned_after: 3,
         memory: Duration::from_secs(3),
+        bearing_error_rad: core::f32::consts::FRAC_PI_8,
     };
 }
 
@@ -412,7 +420,9 @@ impl ControllerConfig {
             && c.backoff_speed <= 5.0
             && c.repeat_window.micros() >= 0
             && c.pinned_after >= 2
-            && c.memory.micros() >= 0)
+            && c.memory.micros() >= 0
+            && non_neg(c.bearing_error_rad)
+            && c.bearing_error_rad <= core::f32::consts::FRAC_PI_2)
         {
             return Err(ConfigError::Field("contact"));
         }

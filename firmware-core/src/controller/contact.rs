@@ -10,10 +10,10 @@
 //! 2. backs away along the normal ([`crate::motion::Demand::Retreat`]: a wheeled body reverses,
 //!    it does not turn round first) for `backoff_m`, then goes on toward its target;
 //! 3. corrects a touched teammate's heartbeat by where the touch says it is (beside this robot,
-//!    both bodies' radii away: the difference is the error of the two beliefs), and keeps a
-//!    touched place as a small obstacle, for `memory` (times the contacts with it in the repeat
-//!    window): the avoider then steers round where the
-//!    body really is, whatever the beliefs say;
+//!    both bodies' radii away: the difference is the error of the two beliefs) until it touches
+//!    that teammate again, and keeps a touched place as a small obstacle for `memory` (times the
+//!    contacts with it in the repeat window): the avoider then steers round where the body
+//!    really is, whatever the beliefs say;
 //! 4. reports: every new contact, a second contact with the same body within `repeat_window`,
 //!    and a *pinned* robot (`pinned_after` contacts with one body within the window, or a contact
 //!    that backing off does not clear). A pinned robot stops pushing: it holds still until the
@@ -104,9 +104,12 @@ impl<const N: usize> Controller<N> {
     ) -> Option<Demand> {
         let policy = self.config.contact;
         let me = estimate.position();
+        // A touched place is forgotten after a while; a touched teammate's correction is kept
+        // until a newer touch replaces it (see `touch_offset`).
         self.contact.touches.retain(|t| {
             let kept = policy.memory.micros().saturating_mul(i64::from(t.count));
-            now - t.at <= policy.repeat_window.max(Duration::from_micros(kept))
+            matches!(t.what, Touched::Teammate(_))
+                || now - t.at <= policy.repeat_window.max(Duration::from_micros(kept))
         });
         let felt = contact.filter(Contact::is_valid);
         if let Some(c) = felt {
@@ -218,10 +221,14 @@ impl<const N: usize> Controller<N> {
     }
 
     /// What a touch at `point` was of: the obstacle of the last step whose surface is nearest
-    /// it, if within the reach of both robots' uncertainty.
+    /// it, if within the reach of both robots' uncertainty; else the nearest teammate within the
+    /// widest error the Controller takes a belief to have (the association cap): where no map
+    /// obstacle or scan circle explains a touch, a teammate whose belief is off is the body
+    /// there, and correcting its place by the touch puts its disc where the touch was.
     fn touched(&self, point: Vec2) -> Touched {
         let reach = self.teammate_reach_slack();
         let mut best: Option<(f32, Touched)> = None;
+        let mut mate: Option<(f32, RobotId)> = None;
         for o in self.obstacles.as_slice() {
             let what = match o.source() {
                 ObstacleSource::Teammate(id) => Touched::Teammate(id),
@@ -232,17 +239,33 @@ impl<const N: usize> Controller<N> {
             if d <= reach && best.is_none_or(|(b, _)| d < b) {
                 best = Some((d, what));
             }
+            if let ObstacleSource::Teammate(id) = o.source()
+                && d <= reach + super::obstacles::ASSOCIATION_CAP_M
+                && mate.is_none_or(|(b, _)| d < b)
+            {
+                mate = Some((d, id));
+            }
         }
-        best.map_or(Touched::Place, |(_, w)| w)
+        match (best, mate) {
+            (Some((_, w)), _) => w,
+            (None, Some((_, id))) => Touched::Teammate(id),
+            (None, None) => Touched::Place,
+        }
     }
 
-    /// The correction a recent touch of teammate `id` gives its heartbeat's position, if any.
-    pub(super) fn touch_offset(&self, now: Instant, id: RobotId) -> Option<Vec2> {
-        let memory = self.config.contact.memory;
+    /// The correction the last touch of teammate `id` gives its heartbeat's position, if any.
+    ///
+    /// It is kept, not forgotten after a time: the touch measured the difference of the two
+    /// robots' belief errors, and those drift only as slowly as the beliefs do (robots that
+    /// localize on the same few markers stay wrong by the same offset for minutes). A correction
+    /// forgotten while the error remains sends the robot back into the same body; one outlived
+    /// by a corrected belief misplaces the teammate by at most the old offset, and the next
+    /// touch replaces it.
+    pub(super) fn touch_offset(&self, id: RobotId) -> Option<Vec2> {
         self.contact
             .touches
             .iter()
-            .find(|t| t.what == Touched::Teammate(id) && now - t.at <= memory)
+            .find(|t| t.what == Touched::Teammate(id))
             .map(|t| t.offset)
     }
 

@@ -18,9 +18,10 @@
 //!    robot, whatever either belief says.
 //! 3. **its heartbeat**, moved on by its velocity for its age, grown by how far it could have
 //!    strayed since (an overdue heartbeat says less), and by k·√(σ_me² + σ_them²) (at most the
-//!    inflation cap): the gap two beliefs give is wrong by about that much. After a touch (see
+//!    inflation cap where this robot's laser takes over; whole for a robot without one): the
+//!    gap two beliefs give is wrong by about that much. After a touch (see
 //!    the `contact` module) the heartbeat is corrected instead by the error the touch measured
-//!    (where the touch put the teammate less where its heartbeat did), for the contact memory.
+//!    (where the touch put the teammate less where its heartbeat did), until the next touch of it.
 //!
 //! Each of 1-2 places the teammate for `seen_memory` after it was last sensed. Nothing is taken
 //! out of the obstacles for being a teammate: an attributed cluster becomes the teammate's disc.
@@ -58,7 +59,7 @@ const TEAMMATE_MASK_REACH_M: f32 = 0.3;
 /// The most the association gate widens with both robots' uncertainty, metres: a teammate's
 /// reach in the beam mask before association (its radius + 0.3 m, for the larger body), so a
 /// cluster that mask would have hidden can still be recognised as the teammate.
-const ASSOCIATION_CAP_M: f32 = 0.5;
+pub(super) const ASSOCIATION_CAP_M: f32 = 0.5;
 
 /// How fast a teammate may stray from its last heartbeat's velocity, m/s, and how much its disc
 /// may grow from that, metres (see `build_obstacles`).
@@ -108,10 +109,23 @@ impl<const N: usize> Controller<N> {
         (t.sigma_k * rel).min(cap)
     }
 
-    /// By how much a heartbeat-only teammate's disc grows: the uncertainty term within the
-    /// inflation cap.
-    fn uncertainty_m(&self, i: usize) -> f32 {
-        self.uncertainty_within(i, self.config.teammate_avoidance.inflation_cap_m)
+    /// By how much a heartbeat-only teammate's disc grows: the uncertainty term, within the
+    /// inflation cap where this robot's laser takes over (a scan within `blind_after`). A robot
+    /// without a laser senses a teammate whose marker it cannot see by nothing but its bumpers:
+    /// it keeps the whole term (and its own part, k·σ_me, when the teammate's σ is unknown).
+    fn uncertainty_m(&self, now: Instant, i: usize) -> f32 {
+        let t = &self.config.teammate_avoidance;
+        let scanning = self.last_scan_at != super::NOT_YET
+            && now - self.last_scan_at <= self.config.blind_after;
+        if scanning {
+            return self.uncertainty_within(i, t.inflation_cap_m);
+        }
+        match self.teammate_sigma(i) {
+            Some(_) => self.uncertainty_within(i, crate::avoidance::MAX_SIZE_M),
+            None => (t.sigma_k * self.sigma_me)
+                .max(t.inflation_cap_m)
+                .min(crate::avoidance::MAX_SIZE_M),
+        }
     }
 
     /// The association gate's width beyond its slack: the uncertainty term within
@@ -443,12 +457,14 @@ impl<const N: usize> Controller<N> {
             let overdue = (age.secs_f32() - self.config.protocol.slot_length.secs_f32()).max(0.0);
             let stray = (overdue * TEAMMATE_STRAY_M_S).min(TEAMMATE_STRAY_MAX_M);
             let id = RobotId(i as u8);
-            // A recent touch measured the beliefs' error: correct by it instead of inflating.
-            let touch = self.touch_offset(now, id);
+            // A touch measured the beliefs' error: correct by it instead of inflating by the
+            // beliefs' uncertainty, and grow by the touch's own (the bumper's bearing error).
+            let touch = self.touch_offset(id);
             let inflation = if touch.is_some() {
-                0.0
+                let (sin, _) = crate::avoidance::sin_cos(self.config.contact.bearing_error_rad);
+                (self.config.radius_m + self.teammate_radius(&hb)) * sin
             } else {
-                self.uncertainty_m(i)
+                self.uncertainty_m(now, i)
             };
             let radius = self.teammate_radius(&hb) + stray + inflation;
             let offset = touch.unwrap_or(Vec2::zeros());

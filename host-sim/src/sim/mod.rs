@@ -44,7 +44,7 @@ pub fn factor(alpha: f64, q: f64) -> f64 {
 
 /// Bumper segments round a body: a touch reads as the bearing of the middle of the segment
 /// pressed (a Pioneer's two bumper rings have ten; eight cover the whole round).
-const BUMPER_SEGMENTS: f64 = 8.0;
+pub(crate) const BUMPER_SEGMENTS: f64 = 8.0;
 
 /// What a body's bumpers report for a touch in world direction `toward` (unit), heading `theta`.
 fn bumper_reading(toward: P2, theta: f64) -> firmware_core::sensors::Contact {

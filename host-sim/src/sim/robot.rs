@@ -269,6 +269,8 @@ pub fn controller_config(robot: &RobotSetup, team: &TeamSetup) -> ControllerConf
     }
     cfg.map = map;
     cfg.avoider.cruise_speed = (robot.body.max_speed * 0.9) as f32;
+    // A bumper reading names the middle of the segment pressed: half a segment of error.
+    cfg.contact.bearing_error_rad = (std::f64::consts::PI / super::BUMPER_SEGMENTS) as f32;
     for o in team
         .obstacles
         .iter()
