@@ -136,12 +136,10 @@ pub struct TeammateAvoidance {
     /// σ (each worst-axis σ bounds its projection); k = 2 covers 97.7 % of it on the side that
     /// matters.
     pub sigma_k: f32,
-    /// The most that inflation adds for a robot with a laser, metres: the safety margin's own
-    /// size, so that a teammate's clearance at most doubles. A teammate whose σ is larger (or
-    /// unknown) is placed no better by its heartbeat, and a disc grown further pushes the
-    /// formation's neighbouring targets away (the team no longer converges); this robot's laser,
-    /// camera and bumpers take over. A robot without a laser (no scan within `blind_after`) has
-    /// only its bumpers for a teammate whose marker it does not see: it keeps the whole term.
+    /// The most that inflation adds, metres: the safety margin's own size, so that a teammate's
+    /// clearance at most doubles. A teammate whose σ is larger (or unknown) is placed no better
+    /// by its heartbeat, and a disc grown further pushes the formation's neighbouring targets
+    /// away (the team no longer converges); this robot's laser, camera and bumpers take over.
     pub inflation_cap_m: f32,
     /// Slack of the association gate beyond k·σ, metres: a fitted centre's error plus a
     /// heartbeat's extrapolation error over its age.

@@ -18,8 +18,7 @@
 //!    robot, whatever either belief says.
 //! 3. **its heartbeat**, moved on by its velocity for its age, grown by how far it could have
 //!    strayed since (an overdue heartbeat says less), and by k·√(σ_me² + σ_them²) (at most the
-//!    inflation cap where this robot's laser takes over; whole for a robot without one): the
-//!    gap two beliefs give is wrong by about that much. After a touch (see
+//!    inflation cap): the gap two beliefs give is wrong by about that much. After a touch (see
 //!    the `contact` module) the heartbeat is corrected instead by the error the touch measured
 //!    (where the touch put the teammate less where its heartbeat did), until the next touch of it.
 //!
@@ -109,23 +108,10 @@ impl<const N: usize> Controller<N> {
         (t.sigma_k * rel).min(cap)
     }
 
-    /// By how much a heartbeat-only teammate's disc grows: the uncertainty term, within the
-    /// inflation cap where this robot's laser takes over (a scan within `blind_after`). A robot
-    /// without a laser senses a teammate whose marker it cannot see by nothing but its bumpers:
-    /// it keeps the whole term (and its own part, k·σ_me, when the teammate's σ is unknown).
-    fn uncertainty_m(&self, now: Instant, i: usize) -> f32 {
-        let t = &self.config.teammate_avoidance;
-        let scanning = self.last_scan_at != super::NOT_YET
-            && now - self.last_scan_at <= self.config.blind_after;
-        if scanning {
-            return self.uncertainty_within(i, t.inflation_cap_m);
-        }
-        match self.teammate_sigma(i) {
-            Some(_) => self.uncertainty_within(i, crate::avoidance::MAX_SIZE_M),
-            None => (t.sigma_k * self.sigma_me)
-                .max(t.inflation_cap_m)
-                .min(crate::avoidance::MAX_SIZE_M),
-        }
+    /// By how much a heartbeat-only teammate's disc grows: the uncertainty term within the
+    /// inflation cap.
+    fn uncertainty_m(&self, i: usize) -> f32 {
+        self.uncertainty_within(i, self.config.teammate_avoidance.inflation_cap_m)
     }
 
     /// The association gate's width beyond its slack: the uncertainty term within
@@ -464,7 +450,7 @@ impl<const N: usize> Controller<N> {
                 let (sin, _) = crate::avoidance::sin_cos(self.config.contact.bearing_error_rad);
                 (self.config.radius_m + self.teammate_radius(&hb)) * sin
             } else {
-                self.uncertainty_m(now, i)
+                self.uncertainty_m(i)
             };
             let radius = self.teammate_radius(&hb) + stray + inflation;
             let offset = touch.unwrap_or(Vec2::zeros());
