@@ -13,7 +13,7 @@
 //! | [`sin_cos`] | `sinf`, `cosf` | ≤ 3·10⁻⁷ absolute for \|x\| ≤ 10³, ≤ 10⁻⁶ for \|x\| ≤ 10⁴ |
 //! | [`sqrt`] | `sqrtf` | exact (IEEE, correctly rounded): `VSQRT.F32` on an FPU, `libm` elsewhere |
 //! | [`round`] | `roundf` | exact: the same bits as `roundf` for every input |
-//! | [`wrap`] | `geometry::wrap_angle` | into [−π, π]; a − 2πk to within \|a\|·2·10⁻⁷ |
+//! | [`wrap`] | `libm::floorf` arithmetic | the firmware's one angle wrap: into [−π, π]; a − 2πk to within \|a\|·2·10⁻⁷ |
 //! | [`atan2`] | — | `libm::atan2f` itself: pure f32, about 90 instructions |
 //! | [`max`], [`min`] | `f32::max`, `f32::min` | exact for numbers; NaN handling differs (documented) |
 //! | [`normal`] | [`Rng::normal`] | unit variance, Irwin-Hall(4) shape, a quarter of the cost |
@@ -133,11 +133,19 @@ pub fn round(x: f32) -> f32 {
 
 /// A finite angle wrapped into [−π, π] by subtracting the nearest multiple of 2π (one
 /// multiply and a [`round`]); NaN and infinities come back unchanged.
+///
+/// The test for the common case is inlined; the reduction is not (a copy at each of the
+/// firmware's angle sums would cost flash for a branch rarely taken).
 #[inline]
 pub fn wrap(a: f32) -> f32 {
     if (-PI..=PI).contains(&a) || !a.is_finite() {
         return a;
     }
+    wrap_outside(a)
+}
+
+#[inline(never)]
+fn wrap_outside(a: f32) -> f32 {
     let k = round(a * (1.0 / TAU));
     (a - k * TAU).clamp(-PI, PI)
 }

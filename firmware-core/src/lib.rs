@@ -1,6 +1,7 @@
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
+#![cfg_attr(test, allow(clippy::disallowed_methods))]
 #![doc = include_str!("../README.md")]
 //!
 //! Time comes in as integer microseconds ([`time::Instant`]), randomness from the core's own

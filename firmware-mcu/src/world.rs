@@ -9,7 +9,8 @@
 use crate::board::PortRunner;
 use firmware_core::config::MAX_SIGHTINGS;
 use firmware_core::controller::RadioPayload;
-use firmware_core::geometry::{Pose, Vec2, wrap_angle};
+use firmware_core::fastmath;
+use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::motion::BodyCommand;
 use firmware_core::rng::Rng;
 use firmware_core::sensors::{MarkerKind, OdometryDelta, RangeScan, Sighting, SightingTarget};
@@ -173,7 +174,7 @@ impl<const R: usize> World<R> {
         let (s, c) = sin_cos(p.theta);
         p.x += c * d.dx - s * d.dy;
         p.y += s * d.dx + c * d.dy;
-        p.theta = wrap_angle(p.theta + d.dtheta);
+        p.theta = fastmath::wrap(p.theta + d.dtheta);
         let e = self.odometry_sigma;
         OdometryDelta {
             dx: d.dx * (1.0 + e * self.rng.normal()),
@@ -224,7 +225,7 @@ impl<const R: usize> World<R> {
                 break;
             }
             let d = at - me.position();
-            let bearing = wrap_angle(firmware_core::fastmath::atan2(d.y, d.x) - me.theta);
+            let bearing = fastmath::wrap(firmware_core::fastmath::atan2(d.y, d.x) - me.theta);
             let kind = match kind {
                 MarkerKind::Landmark if range <= cam.landmark_range => MarkerKind::Landmark,
                 MarkerKind::SingleColour if range <= cam.single_colour_range => kind,
@@ -276,7 +277,7 @@ impl<const R: usize> World<R> {
                 let b = oc.dot(&dir);
                 let disc = b * b - (oc.dot(&oc) - r * r);
                 if disc >= 0.0 {
-                    let t = -b - firmware_core::fastmath::sqrt(disc);
+                    let t = -b - fastmath::sqrt(disc);
                     if t > 0.0 && t < best {
                         best = t;
                     }
@@ -316,5 +317,5 @@ pub fn deliver<const N: usize>(r: &mut PortRunner<N>, frames: &[RadioPayload]) {
 }
 
 fn sin_cos(x: f32) -> (f32, f32) {
-    firmware_core::fastmath::sin_cos(x)
+    fastmath::sin_cos(x)
 }

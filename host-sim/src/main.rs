@@ -39,13 +39,9 @@ enum Command {
 /// The checks of flag values that their types cannot make, each naming its flag.
 fn check_flags(command: &Command) -> Result<(), String> {
     let particles = |p: usize| {
-        if [64, 128, 256, 512].contains(&p) {
-            Ok(())
-        } else {
-            Err(format!(
-                "invalid value '{p}' for '--particles': must be 64, 128, 256 or 512"
-            ))
-        }
+        firmware_core::localization::ParticleCount::new(p)
+            .map(drop)
+            .map_err(|e| format!("invalid value '{p}' for '--particles': {e}"))
     };
     match command {
         Command::Bench(a) => {

@@ -275,8 +275,11 @@ fn a_custom_formation_first_in_the_sequence_is_taken() {
     }
     // The team stands in the custom shape: the leader holds it, and the true positions agree
     // on the formation's centre.
-    let shape = host_sim::with_runner!(&sim.robots[0].runner, r =>
-        r.controller.protocol().formation().map(|(f, _)| f.shape()));
+    let shape = sim.robots[0]
+        .firmware
+        .protocol()
+        .formation()
+        .map(|(f, _)| f.shape());
     assert_eq!(shape, Some(host_sim::scenario::Shape::Custom));
     let last = m.series.last().unwrap();
     let converged = m.converged_at(0.1, 0.0);

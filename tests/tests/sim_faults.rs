@@ -118,7 +118,7 @@ fn survivors_converge_when_a_robot_dies() {
     );
     // The dead robot was dropped from every survivor's schedule.
     for r in sim.robots.iter().filter(|r| r.index != dead) {
-        let drops = host_sim::with_runner!(&r.runner, x => x.controller.protocol().stats().drops);
+        let drops = r.firmware.protocol().stats().drops;
         assert!(drops >= 1, "{} never dropped R3", r.name);
     }
     assert_eq!(sim.metrics.collisions, 0);
@@ -134,7 +134,7 @@ fn the_team_holds_its_formation_through_30_percent_loss() {
     let accepted: u64 = sim
         .robots
         .iter()
-        .map(|r| host_sim::with_runner!(&r.runner, x => x.controller.rx_stats().accepted as u64))
+        .map(|r| r.firmware.rx_stats().accepted as u64)
         .sum();
     println!(
         "loss30: formed at {formed:.1} s; worst x̄ disagreement over the last 60 s: {worst:.3} m \

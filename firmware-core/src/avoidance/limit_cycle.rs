@@ -45,9 +45,10 @@
 //! eqs. 5 and 8 commutes with rotations, θ0 does not change the world-frame field of a circular
 //! cycle at all (a property test checks this); it is kept for fidelity to the paper.
 
-use super::geom::{MAX_COORD_M, MAX_SIZE_M, norm2};
-use crate::fastmath::sin_cos;
-use crate::geometry::{Vec2, wrap_angle};
+use crate::avoidance::bounds::{MAX_COORD_M, MAX_SIZE_M};
+use crate::fastmath::{self, sin_cos};
+use crate::geometry::Vec2;
+use crate::geometry::norm2;
 use core::fmt;
 
 /// The sense in which the field circulates around its obstacle.
@@ -151,7 +152,7 @@ impl LimitCycle {
         gamma: f32,
         rotation: Rotation,
     ) -> Result<Self, LimitCycleError> {
-        if !super::geom::vec_within(centre, MAX_COORD_M) {
+        if !crate::avoidance::bounds::vec_within(centre, MAX_COORD_M) {
             return Err(LimitCycleError::NonFinite);
         }
         if !(radius > 0.0 && radius <= MAX_SIZE_M) {
@@ -182,7 +183,7 @@ impl LimitCycle {
             return Err(LimitCycleError::NonFinite);
         }
         Ok(Self {
-            theta0: wrap_angle(theta0),
+            theta0: fastmath::wrap(theta0),
             ..self
         })
     }
@@ -259,8 +260,8 @@ impl LimitCycle {
         if v2 <= 0.0 || !v2.is_finite() {
             return None;
         }
-        let theta = wrap_angle(crate::fastmath::atan2(f.y, f.x) + self.theta0);
-        Some((theta, crate::fastmath::sqrt(v2)))
+        let theta = fastmath::wrap(fastmath::atan2(f.y, f.x) + self.theta0);
+        Some((theta, fastmath::sqrt(v2)))
     }
 
     /// The Lyapunov function of eq. 6 at `p`: V = x̃² + ỹ².

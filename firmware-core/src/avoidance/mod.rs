@@ -53,7 +53,7 @@
 //! than found.
 
 mod avoider;
-mod geom;
+mod bounds;
 mod limit_cycle;
 mod obstacle;
 pub mod perception;
@@ -61,7 +61,7 @@ mod tracker;
 
 pub use crate::fastmath::sin_cos;
 pub use avoider::{Avoider, AvoiderParams, ESCAPE_RUNGS, ParamsError, Steer, StuckReason};
-pub use geom::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S};
+pub use bounds::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S};
 pub use limit_cycle::{LimitCycle, LimitCycleError, Rotation, time_variable_radius};
 pub use obstacle::{
     Characters, CycleFactors, DEFAULT_GAMMA, DEFAULT_RHO, MAX_EXTRAPOLATION_S, Obstacle,

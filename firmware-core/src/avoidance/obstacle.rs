@@ -1,9 +1,10 @@
 //! What the avoidance layer avoids: circles (teammates, posts, scan clusters) and segments (walls,
 //! corridor edges), static or moving, validated on entry and kept in static storage.
 
-use super::geom::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S, closest_on_segment, vec_within};
+use crate::avoidance::bounds::{MAX_COORD_M, MAX_SIZE_M, MAX_SPEED_M_S, vec_within};
 use crate::config::MAX_OBSTACLES;
 use crate::geometry::Vec2;
+use crate::geometry::closest_on_segment;
 use crate::time::Duration;
 use core::fmt;
 use protocol::{Heartbeat, RobotId};
@@ -290,7 +291,7 @@ impl Obstacle {
 
     /// The distance from `p` to the obstacle's surface (negative inside).
     pub fn surface_distance(&self, p: Vec2) -> f32 {
-        super::geom::norm(p - self.core_point(p)) - self.size()
+        crate::geometry::norm(p - self.core_point(p)) - self.size()
     }
 }
 

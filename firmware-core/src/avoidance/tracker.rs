@@ -37,10 +37,11 @@
 //! teammate's marker places it directly ([`Tracker::observe_identified`]): such a track carries the
 //! teammate's id from the start.
 
-use super::geom::{MAX_COORD_M, MAX_SIZE_M, norm, norm2, vec_within};
 use super::obstacle::{Obstacle, ObstacleSource, Obstacles, Shape};
+use crate::avoidance::bounds::{MAX_COORD_M, MAX_SIZE_M, vec_within};
 use crate::config::MAX_TRACKS;
 use crate::geometry::Vec2;
+use crate::geometry::{norm, norm2};
 use crate::time::{Duration, Instant};
 use protocol::RobotId;
 
@@ -86,7 +87,7 @@ impl TrackerParams {
     /// Whether every parameter is finite and in its range.
     pub fn is_valid(&self) -> bool {
         let positive = |v: f32, max: f32| v.is_finite() && v > 0.0 && v <= max;
-        positive(self.max_speed, super::geom::MAX_SPEED_M_S)
+        positive(self.max_speed, crate::avoidance::bounds::MAX_SPEED_M_S)
             && positive(self.gate_m, 10.0)
             && positive(self.alpha, 1.0)
             && self.still_speed.is_finite()

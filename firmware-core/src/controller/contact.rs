@@ -28,7 +28,7 @@ use super::Controller;
 use super::io::StepEvents;
 use crate::avoidance::{Obstacle, ObstacleSource};
 use crate::fastmath;
-use crate::geometry::{Pose, Vec2};
+use crate::geometry::{Pose, Vec2, norm};
 use crate::motion::Demand;
 use crate::sensors::Contact;
 use crate::time::{Duration, Instant};
@@ -196,7 +196,7 @@ impl<const N: usize> Controller<N> {
         }
         let b = self.contact.backing?;
         let needed = policy.backoff_m / policy.backoff_speed;
-        let done = (me - b.from).norm() >= policy.backoff_m
+        let done = norm(me - b.from) >= policy.backoff_m
             || (now - b.since).secs_f32() > 2.0 * needed + 1.0;
         if done && felt.is_none() {
             self.contact.backing = None;

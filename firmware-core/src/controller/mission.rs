@@ -19,7 +19,7 @@ use super::config::ControllerConfig;
 use crate::avoidance::perception::{BeamMask, detect_narrow_passage_masked};
 use crate::config::MAX_ROBOTS;
 use crate::formation::{Formation, Protocol, Route};
-use crate::geometry::{Pose, Vec2};
+use crate::geometry::{Pose, Vec2, norm};
 use crate::sensors::RangeScan;
 use crate::time::Instant;
 use protocol::{Coord, EventKind, Frame, Length, Message, RobotId, Role, Shape};
@@ -99,25 +99,8 @@ impl Mission {
     /// The direction of travel at `p`: along the route's nearest segment, else the formation's
     /// heading.
     fn direction(&self, p: Vec2, protocol: &Protocol) -> Vec2 {
-        if let Some(route) = &self.route {
-            let w = route.waypoints();
-            let mut best = (f32::INFINITY, None);
-            for pair in w.windows(2) {
-                let (a, b) = (pair[0], pair[1]);
-                let ab = b - a;
-                let len2 = ab.norm_squared();
-                if len2 <= 0.0 {
-                    continue;
-                }
-                let t = ((p - a).dot(&ab) / len2).clamp(0.0, 1.0);
-                let d = (a + ab * t - p).norm_squared();
-                if d < best.0 {
-                    best = (d, Some(ab / crate::fastmath::sqrt(len2)));
-                }
-            }
-            if let Some(dir) = best.1 {
-                return dir;
-            }
+        if let Some(dir) = self.route.as_ref().and_then(|r| r.direction_near(p)) {
+            return dir;
         }
         let heading = protocol.formation().map_or(0.0, |(_, h)| h);
         let (s, c) = crate::avoidance::sin_cos(heading);
@@ -151,7 +134,7 @@ impl Mission {
     }
 
     fn note_passage(&mut self, centre: Vec2, direction: Vec2) -> bool {
-        let seen_before = self.last_cleared.is_some_and(|c| (c - centre).norm() < 3.0);
+        let seen_before = self.last_cleared.is_some_and(|c| norm(c - centre) < 3.0);
         if self.passage.is_some() || seen_before {
             return false;
         }
@@ -211,7 +194,7 @@ impl Mission {
             // Trust a passage only when the laser looks the way the team travels, the gap is one
             // a robot could use (narrower is a wall seen through a teammate's shadow), and
             // several scans in a row agree.
-            let facing = crate::geometry::wrap_angle(estimate.theta - heading).abs() < FACING_RAD;
+            let facing = crate::fastmath::wrap(estimate.theta - heading).abs() < FACING_RAD;
             let seen = detect_narrow_passage_masked(
                 scan,
                 mask,
@@ -224,9 +207,7 @@ impl Mission {
                 facing && p.width >= 2.0 * (config.radius_m + config.avoider.safety_margin)
             });
             self.sightings = match (seen, self.candidate) {
-                (Some(p), Some(c)) if (p.centre - c).norm() < CONFIRM_RADIUS_M => {
-                    self.sightings + 1
-                }
+                (Some(p), Some(c)) if norm(p.centre - c) < CONFIRM_RADIUS_M => self.sightings + 1,
                 (Some(_), _) => 1,
                 (None, _) => 0,
             };

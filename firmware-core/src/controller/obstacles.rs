@@ -43,7 +43,7 @@ use super::{Controller, mission};
 use crate::avoidance::{Obstacle, ObstacleSource};
 use crate::config::MAX_ROBOTS;
 use crate::fastmath;
-use crate::geometry::{Pose, Vec2};
+use crate::geometry::{Pose, Vec2, norm};
 use crate::sensors::{RangeScan, Sighting, SightingTarget};
 use crate::time::Instant;
 use protocol::{Heartbeat, RobotId};
@@ -165,7 +165,7 @@ impl<const N: usize> Controller<N> {
                     o.size() + self.config.radius_m + self.config.avoider.safety_margin;
                 let safety = contact_free + comfort;
                 let away = goal - core;
-                let d = away.norm();
+                let d = norm(away);
                 if d < contact_free && matches!(o.source(), ObstacleSource::Map(_)) {
                     blocked = true;
                 }
@@ -173,7 +173,7 @@ impl<const N: usize> Controller<N> {
                     let dir = if d > 1e-3 {
                         away / d
                     } else {
-                        (me - core) / (me - core).norm().max(1e-3)
+                        (me - core) / norm(me - core).max(1e-3)
                     };
                     goal = core + dir * (safety + 0.01);
                 }
@@ -277,8 +277,8 @@ impl<const N: usize> Controller<N> {
                 if tr.last_seen != now || tr.teammate.is_some_and(|other| other != id) {
                     continue;
                 }
-                let d = (tr.position - believed).norm();
-                let range = (tr.position - me).norm();
+                let d = norm(tr.position - believed);
+                let range = norm(tr.position - me);
                 let size_tol = t.size_tolerance_m.max(2.0 * range * angle_increment);
                 let size_ok = (tr.radius() - inflate - radius).abs() <= size_tol;
                 if d <= gate && size_ok && best.is_none_or(|(_, b)| d < b) {
@@ -305,7 +305,7 @@ impl<const N: usize> Controller<N> {
         pose: Pose,
         live: &[mission::LiveTeammate],
     ) {
-        let speed = self.velocity.norm();
+        let speed = norm(self.velocity);
         let near = self.config.radius_m
             + self.config.avoider.safety_margin
             + speed * speed / (2.0 * self.config.avoider.arrive_decel);

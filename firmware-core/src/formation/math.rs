@@ -198,6 +198,8 @@ where
     for i in 0..n {
         let zi = x[i] - f[i];
         for j in i + 1..n {
+            // Generic over the scalar: nalgebra's norm is the one that serves every T.
+            #[allow(clippy::disallowed_methods)]
             let d = (zi - (x[j] - f[j])).norm();
             if d > worst {
                 worst = d;

@@ -32,9 +32,10 @@
 //!
 //! Cost: one `expf` per factor (libm's is pure f32: no f64 on a Cortex-M4F).
 
+use crate::fastmath;
 use core::fmt;
 
-use crate::geometry::{Pose, Vec2, wrap_angle};
+use crate::geometry::{Pose, Vec2};
 
 /// Why an operator or a factor could not be formed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -140,7 +141,7 @@ impl Factor {
         Pose::new(
             p.x * self.0,
             p.y * self.0,
-            wrap_angle(wrap_angle(p.theta) * self.0),
+            fastmath::wrap(fastmath::wrap(p.theta) * self.0),
         )
     }
 
@@ -149,7 +150,7 @@ impl Factor {
     /// Exact inverse of `apply` for headings with |kθ| < π; beyond that, `apply` wrapped and
     /// the inverse returns a heading with the same k-scaled value modulo 2π.
     pub fn invert(self, p: Pose) -> Pose {
-        Pose::new(p.x / self.0, p.y / self.0, wrap_angle(p.theta / self.0))
+        Pose::new(p.x / self.0, p.y / self.0, fastmath::wrap(p.theta / self.0))
     }
 }
 

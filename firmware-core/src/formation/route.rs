@@ -6,7 +6,7 @@
 use core::fmt;
 
 use crate::config::MAX_WAYPOINTS;
-use crate::geometry::Vec2;
+use crate::geometry::{Vec2, norm, norm2, segment_parameter};
 
 /// Why a route could not be built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -31,6 +31,12 @@ impl fmt::Display for RouteError {
 
 impl core::error::Error for RouteError {}
 
+/// The route point nearest a given point: its arc length and its segment's unit direction.
+struct Nearest {
+    arc_length: f32,
+    direction: Vec2,
+}
+
 /// A polyline through waypoints, parametrised by arc length.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Route {
@@ -51,7 +57,7 @@ impl Route {
         if points.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
             return Err(RouteError::NonFinite);
         }
-        let length = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let length = points.windows(2).map(|w| norm(w[1] - w[0])).sum();
         Ok(Self { points, length })
     }
 
@@ -70,7 +76,7 @@ impl Route {
         let mut left = if s.is_nan() { 0.0 } else { s.max(0.0) };
         for w in self.points.windows(2) {
             let seg = w[1] - w[0];
-            let len = seg.norm();
+            let len = norm(seg);
             if left <= len {
                 return if len > 0.0 {
                     w[0] + seg * (left / len)
@@ -84,25 +90,38 @@ impl Route {
     }
 
     /// The arc length of the route point nearest `p` (the first of equally near ones; 0 for a
-    /// NaN point).
+    /// NaN point or a route without length).
     pub fn project(&self, p: Vec2) -> f32 {
-        let mut best = (f32::INFINITY, 0.0);
+        self.nearest(p).map_or(0.0, |n| n.arc_length)
+    }
+
+    /// The unit direction of the route's segment nearest `p` (the first of equally near ones);
+    /// `None` for a NaN point or a route without length.
+    pub fn direction_near(&self, p: Vec2) -> Option<Vec2> {
+        self.nearest(p).map(|n| n.direction)
+    }
+
+    /// The route point nearest `p`, over the segments of non-zero length.
+    fn nearest(&self, p: Vec2) -> Option<Nearest> {
+        let mut best: Option<(f32, Nearest)> = None;
         let mut start = 0.0;
         for w in self.points.windows(2) {
-            let seg = w[1] - w[0];
-            let len2 = seg.norm_squared();
-            let t = if len2 > 0.0 {
-                ((p - w[0]).dot(&seg) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
+            let (a, b) = (w[0], w[1]);
+            let Some(t) = segment_parameter(p, a, b) else {
+                continue;
             };
-            let d = (w[0] + seg * t - p).norm_squared();
-            if d < best.0 {
-                best = (d, start + t * crate::fastmath::sqrt(len2));
+            let len = norm(b - a);
+            let d = norm2(a + (b - a) * t - p);
+            if best.as_ref().is_none_or(|(bd, _)| d < *bd) && !d.is_nan() {
+                let nearest = Nearest {
+                    arc_length: start + t * len,
+                    direction: (b - a) / len,
+                };
+                best = Some((d, nearest));
             }
-            start += crate::fastmath::sqrt(len2);
+            start += len;
         }
-        best.1
+        best.map(|(_, n)| n)
     }
 
     /// Direction of travel at arc length `s`, radians (the last segment's past the end); `None`
@@ -112,7 +131,7 @@ impl Route {
         let mut last = None;
         for w in self.points.windows(2) {
             let seg = w[1] - w[0];
-            let len = seg.norm();
+            let len = norm(seg);
             if len > 0.0 {
                 last = Some(crate::fastmath::atan2(seg.y, seg.x));
                 if left <= len {

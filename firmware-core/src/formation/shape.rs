@@ -30,7 +30,7 @@ use core::f32::consts::{FRAC_1_SQRT_2, PI, TAU};
 use core::fmt;
 
 use crate::config::MAX_ROBOTS;
-use crate::geometry::Vec2;
+use crate::geometry::{Vec2, norm};
 use protocol::Shape;
 
 /// Two places closer than this (metres) are the same place: one millimetre, the wire resolution
@@ -298,14 +298,14 @@ fn circle(out: &mut heapless::Vec<Vec2, MAX_ROBOTS>, n: usize, s: f32) {
 fn around(out: &mut heapless::Vec<Vec2, MAX_ROBOTS>, corners: &[Vec2], n: usize) {
     let m = corners.len();
     let edge = |e: usize| (corners[e], corners[(e + 1) % m]);
-    let perimeter: f32 = (0..m).map(|e| (edge(e).1 - edge(e).0).norm()).sum();
+    let perimeter: f32 = (0..m).map(|e| norm(edge(e).1 - edge(e).0)).sum();
     push_all(
         out,
         (0..n).map(|k| {
             let mut t = perimeter * k as f32 / n as f32;
             for e in 0..m {
                 let (a, b) = edge(e);
-                let len = (b - a).norm();
+                let len = norm(b - a);
                 if t < len || e == m - 1 {
                     return a + (b - a) * (t / len).min(1.0);
                 }

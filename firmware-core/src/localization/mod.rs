@@ -75,6 +75,7 @@ mod calibration;
 mod config;
 mod filter;
 mod map;
+mod particle_count;
 
 pub use belief::{BeliefError, BeliefSummary, Covariance2, TeammateBelief, quantize_covariance};
 pub use calibration::{
@@ -88,3 +89,4 @@ pub use filter::{
     UpdateReport,
 };
 pub use map::{Bounds, Landmark, LandmarkMap, MapError};
+pub use particle_count::{ParticleCount, UnsupportedCount, WithParticles};

@@ -1,7 +1,8 @@
 //! The body controller: a demand (velocity, pose or hold still) to a command within limits.
 
 use super::limits::{BodyLimits, LeggedLimits, WheeledLimits};
-use crate::geometry::{Pose, Vec2, wrap_angle};
+use crate::fastmath;
+use crate::geometry::{Pose, Vec2, norm};
 use crate::time::Duration;
 use core::fmt;
 
@@ -210,21 +211,21 @@ impl BodyController {
     fn wheeled(&self, lim: &WheeledLimits, pose: Pose, demand: Demand, dt: f32) -> BodyCommand {
         let s = lim.spec();
         let g = &self.gains;
-        let (sin, cos) = crate::fastmath::sin_cos(pose.theta);
+        let (sin, cos) = fastmath::sin_cos(pose.theta);
         let h = Vec2::new(cos, sin);
         // The target (v*, ω*) before limits.
         let (v_t, w_t) = match demand {
             Demand::HoldStill => (0.0, 0.0),
             Demand::Velocity { velocity, heading } => {
-                let speed = velocity.norm();
+                let speed = norm(velocity);
                 if speed > 1e-4 {
                     let along = h.dot(&velocity);
                     let across = h.x * velocity.y - h.y * velocity.x;
-                    let err = crate::fastmath::atan2(across, along);
+                    let err = fastmath::atan2(across, along);
                     // Slow down while off heading, never reverse onto the field.
                     (along.max(0.0), g.heading * err)
                 } else if let Some(theta) = heading {
-                    (0.0, g.heading * wrap_angle(theta - pose.theta))
+                    (0.0, g.heading * fastmath::wrap(theta - pose.theta))
                 } else {
                     (0.0, 0.0)
                 }
@@ -233,23 +234,23 @@ impl BodyController {
                 let along = h.dot(&velocity);
                 let across = h.x * velocity.y - h.y * velocity.x;
                 if along >= 0.0 {
-                    (along, g.heading * crate::fastmath::atan2(across, along))
+                    (along, g.heading * fastmath::atan2(across, along))
                 } else {
                     // Backward: turn the tail (−h) onto the velocity.
-                    (along, g.heading * crate::fastmath::atan2(-across, -along))
+                    (along, g.heading * fastmath::atan2(-across, -along))
                 }
             }
             Demand::Pose(target) => {
                 let e = target.position() - pose.position();
-                let dist = e.norm();
+                let dist = norm(e);
                 if dist > g.position_tolerance {
                     let speed = approach_speed(dist, g.position, s.max_speed, s.max_accel);
                     let along = h.dot(&e) / dist;
                     let across = (h.x * e.y - h.y * e.x) / dist;
-                    let err = crate::fastmath::atan2(across, along);
+                    let err = fastmath::atan2(across, along);
                     ((speed * along).max(0.0), g.heading * err)
                 } else {
-                    (0.0, g.heading * wrap_angle(target.theta - pose.theta))
+                    (0.0, g.heading * fastmath::wrap(target.theta - pose.theta))
                 }
             }
         };
@@ -276,7 +277,7 @@ impl BodyController {
     fn legged(&self, lim: &LeggedLimits, pose: Pose, demand: Demand, dt: f32) -> BodyCommand {
         let s = lim.spec();
         let g = &self.gains;
-        let (sin, cos) = crate::fastmath::sin_cos(pose.theta);
+        let (sin, cos) = fastmath::sin_cos(pose.theta);
         // World vector to body frame.
         let to_body = |u: Vec2| Vec2::new(cos * u.x + sin * u.y, -sin * u.x + cos * u.y);
         let (body_v, w_t) = match demand {
@@ -286,24 +287,22 @@ impl BodyController {
                 let b = to_body(velocity);
                 let face = match heading {
                     Some(theta) => Some(theta),
-                    None if velocity.norm() > 1e-3 => {
-                        Some(crate::fastmath::atan2(velocity.y, velocity.x))
-                    }
+                    None if norm(velocity) > 1e-3 => Some(fastmath::atan2(velocity.y, velocity.x)),
                     None => None,
                 };
-                let w = face.map_or(0.0, |t| g.heading * wrap_angle(t - pose.theta));
+                let w = face.map_or(0.0, |t| g.heading * fastmath::wrap(t - pose.theta));
                 (b, w)
             }
             Demand::Pose(target) => {
                 let e = target.position() - pose.position();
-                let dist = e.norm();
+                let dist = norm(e);
                 let b = if dist > g.position_tolerance {
                     let speed = approach_speed(dist, g.position, s.max_vx, s.max_ax.min(s.max_ay));
                     to_body(e) * (speed / dist)
                 } else {
                     Vec2::zeros()
                 };
-                (b, g.heading * wrap_angle(target.theta - pose.theta))
+                (b, g.heading * fastmath::wrap(target.theta - pose.theta))
             }
         };
         // Scale the planar part uniformly into the box, so the direction of travel is kept.
@@ -374,7 +373,7 @@ fn clampf(x: f32, lo: f32, hi: f32) -> f32 {
 fn approach_speed(dist: f32, gain: f32, max: f32, decel: f32) -> f32 {
     (gain * dist)
         .min(max)
-        .min(crate::fastmath::sqrt(2.0 * decel * dist))
+        .min(fastmath::sqrt(2.0 * decel * dist))
 }
 
 /// One step of a differential drive from (v0, ω0) toward (v*, ω*): inside the speed and turn-rate
@@ -549,7 +548,7 @@ mod tests {
             let (v, _, w) = ctl.command(pose, demand, dt).body_velocity();
             pose.x += v * libm::cosf(pose.theta) * 0.02;
             pose.y += v * libm::sinf(pose.theta) * 0.02;
-            pose.theta = wrap_angle(pose.theta + w * 0.02);
+            pose.theta = fastmath::wrap(pose.theta + w * 0.02);
         }
         assert!(
             (pose.theta - core::f32::consts::FRAC_PI_2).abs() < 0.01,
@@ -572,14 +571,14 @@ mod tests {
                 let (s, c) = (libm::sinf(pose.theta), libm::cosf(pose.theta));
                 pose.x += (c * vx - s * vy) * 0.02;
                 pose.y += (s * vx + c * vy) * 0.02;
-                pose.theta = wrap_angle(pose.theta + w * 0.02);
+                pose.theta = fastmath::wrap(pose.theta + w * 0.02);
             }
             assert!(
                 (pose.position() - target.position()).norm() < 0.05,
                 "{pose:?}"
             );
             assert!(
-                wrap_angle(pose.theta - target.theta).abs() < 0.02,
+                fastmath::wrap(pose.theta - target.theta).abs() < 0.02,
                 "{pose:?}"
             );
             assert!(ctl.last().body_velocity().0.abs() < 1e-3);

@@ -10,8 +10,8 @@ use super::{INDEPENDENT, ROBOTS};
 use anyhow::{Context, bail};
 use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::localization::{
-    Bounds, CalibrationConfig, FilterConfig, Landmark, LandmarkMap, OdometryFactors,
-    ParticleFilter, TeammateBelief,
+    Bounds, CalibrationConfig, FilterConfig, Landmark, LandmarkMap, OdometryFactors, ParticleCount,
+    ParticleFilter, TeammateBelief, WithParticles,
 };
 use firmware_core::sensors::{MarkerKind, Sighting, SightingTarget};
 use firmware_core::time::Instant;
@@ -185,13 +185,15 @@ impl ReplayResult {
 /// An unsupported particle count, or a dataset without five robots or without ground truth at
 /// the start.
 pub fn replay(data: &Dataset, config: &ReplayConfig) -> anyhow::Result<ReplayResult> {
-    match config.particles {
-        64 => replay_n::<64>(data, config),
-        128 => replay_n::<128>(data, config),
-        256 => replay_n::<256>(data, config),
-        512 => replay_n::<512>(data, config),
-        n => bail!("{n} particles: use 64, 128, 256 or 512"),
+    /// The replay with the count's const generic.
+    struct Replay<'a>(&'a Dataset, &'a ReplayConfig);
+    impl WithParticles for Replay<'_> {
+        type Output = anyhow::Result<ReplayResult>;
+        fn run<const N: usize>(self) -> Self::Output {
+            replay_n::<N>(self.0, self.1)
+        }
     }
+    ParticleCount::new(config.particles)?.run(Replay(data, config))
 }
 
 fn replay_n<const N: usize>(data: &Dataset, config: &ReplayConfig) -> anyhow::Result<ReplayResult> {
@@ -382,7 +384,7 @@ impl<'a, const N: usize> Team<'a, N> {
                         since_sighting_s: (now - last).secs_f32() as f64,
                         validity: m.filter.validity(now),
                         sigma_m: (0.5 * (est.covariance.xx + est.covariance.yy)).sqrt(),
-                        heading_error_rad: super::truth::wrap(p.theta as f64 - th),
+                        heading_error_rad: crate::world::geometry::wrap(p.theta as f64 - th),
                     });
                 }
             }

@@ -29,8 +29,9 @@
 use super::data::{Dataset, depth_to_range};
 use super::odometer::Odometer;
 use super::score::Span;
-use super::truth::{truth_at, wrap};
+use super::truth::truth_at;
 use super::{INDEPENDENT, ROBOTS};
+use crate::world::geometry::wrap;
 
 /// Length of the odometry windows, seconds: long enough that the residuals' variance grows in
 /// proportion to the window (the random walk the motion model assumes; over shorter windows

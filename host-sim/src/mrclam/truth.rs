@@ -1,5 +1,7 @@
 //! Vicon ground truth, interpolated.
 
+use crate::world::geometry::wrap;
+
 /// Ground truth at `t` (µs), interpolated linearly (the heading along the shorter way round);
 /// `None` in a gap over 0.5 s between samples, or outside the record.
 pub fn truth_at(gt: &[(i64, f64, f64, f64)], t: i64) -> Option<(f64, f64, f64)> {
@@ -21,8 +23,3 @@ pub fn truth_at(gt: &[(i64, f64, f64, f64)], t: i64) -> Option<(f64, f64, f64)> 
 
 /// The longest interval between two ground-truth samples that is interpolated, µs.
 pub const MAX_GAP_US: i64 = 500_000;
-
-/// An angle wrapped to [-π, π).
-pub fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-}

@@ -11,16 +11,11 @@
 
 use std::mem::size_of;
 
-use hal_mock::world::{CameraPort, DrivePort, OdometerPort, RadioPort, RangePort};
-
 use super::{Mode, Scenario};
 use crate::sim::metrics::{Sample, TrajectoryRow};
 use crate::sim::robot::SimRobot;
 use crate::world::body::Body;
 use crate::world::radio::Receiver;
-
-type PortRunner<const N: usize> =
-    firmware_core::hal::Runner<RadioPort, OdometerPort, CameraPort, RangePort, DrivePort, N>;
 
 /// The default period of trajectory rows, seconds (`run::write_outputs` writes them all).
 pub const TRAJECTORY_PERIOD_S: f64 = 0.1;
@@ -52,13 +47,8 @@ impl Estimate {
 /// Bytes of one robot's firmware with `particles` particles (0 for a count the simulator does
 /// not build).
 pub fn runner_bytes(particles: usize) -> u64 {
-    (match particles {
-        64 => size_of::<PortRunner<64>>(),
-        128 => size_of::<PortRunner<128>>(),
-        256 => size_of::<PortRunner<256>>(),
-        512 => size_of::<PortRunner<512>>(),
-        _ => 0,
-    }) as u64
+    firmware_core::localization::ParticleCount::new(particles)
+        .map_or(0, crate::sim::firmware::firmware_bytes) as u64
 }
 
 /// Bytes of the robots of a world of `robots` robots, with `runner` bytes of firmware each.

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::validate::COORD_MAX_M;
 use super::{FieldError, RobotSpec};
-use crate::world::geometry::{Obstacle, P2};
+use crate::world::geometry::{Obstacle, P2, wrap};
 use crate::world::noise::Noise;
 
 /// Where the robots of one entry start: `placement = { circle = { ... } }` and its kin.
@@ -171,10 +171,6 @@ impl RandomArea {
         let disc = PI * spacing * spacing / 4.0;
         Some(w * h * (PI / 12f64.sqrt()) / disc)
     }
-}
-
-fn wrap(a: f64) -> f64 {
-    (a + PI).rem_euclid(TAU) - PI
 }
 
 /// Draws tried for one random position before a placement counts as full.

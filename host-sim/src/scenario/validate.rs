@@ -64,8 +64,6 @@ const TURN_RATE: Quantity = Quantity::positive(20.0 * std::f64::consts::PI, "rad
 const ALPHA: Quantity = Quantity::open(-1.0, 1.0, "").because("Definition 2");
 /// q of Definition 1.
 const VALIDITY: Quantity = Quantity::open(0.0, 1.0, "").because("Definition 1");
-/// Particle counts the simulator builds.
-const PARTICLES: [usize; 4] = [64, 128, 256, 512];
 
 /// Every failed rule of `s`.
 pub fn check(s: &Scenario) -> Vec<FieldError> {
@@ -416,11 +414,8 @@ fn robot(c: &mut Checker, s: &Scenario, r: &RobotSpec) {
     if let Some(l) = &r.laser {
         c.at("laser", |c| laser(c, l));
     }
-    if !PARTICLES.contains(&r.particles) {
-        c.fail(
-            "particles",
-            format!("must be 64, 128, 256 or 512, not {}", r.particles),
-        );
+    if let Err(e) = firmware_core::localization::ParticleCount::new(r.particles) {
+        c.fail("particles", e.to_string());
     }
     c.num("start_sigma_m", r.start_sigma_m, LENGTH0);
     if let LocalizationSpec::Tracker { noise_m, bias } = r.localization {

@@ -2,7 +2,6 @@
 //! outputs say, so that a scene that cannot converge for a stated reason says which.
 
 use super::Simulation;
-use crate::with_runner;
 
 /// The reasons the last formation did not converge, most basic first: robots that never used a
 /// sighting (on a particle filter), robots lost or stuck at the end, robots the team never
@@ -19,12 +18,12 @@ pub fn unconverged_reasons(sim: &Simulation) -> Vec<String> {
     let mut stuck = Vec::new();
     let mut unplaced = Vec::new();
     for robot in &sim.robots {
-        let (used, placed) = with_runner!(&robot.runner, r => {
-            let id = r.controller.id();
+        let (used, placed) = {
+            let id = robot.firmware.id();
             let placed = id != protocol::RobotId::UNASSIGNED
-                && r.controller.protocol().place_of(id).is_some();
-            (r.controller.stats().sightings_used, placed)
-        });
+                && robot.firmware.protocol().place_of(id).is_some();
+            (robot.firmware.stats().sightings_used, placed)
+        };
         if robot.senses.tracker.is_none() && used == 0 {
             blind.push(robot.name.as_str());
         }

@@ -7,7 +7,6 @@ use serde::Serialize;
 use super::{Simulation, factor};
 use crate::scenario::Mode;
 use crate::scenario::memory::TRAJECTORY_PERIOD_S;
-use crate::with_runner;
 use crate::world::body::BodyKind;
 use firmware_core::geometry::Vec2;
 use protocol::Shape;
@@ -82,7 +81,11 @@ impl Sample {
     pub fn take(sim: &Simulation, t: f64) -> Self {
         let leader = sim.leader();
         let formation = leader.and_then(|l| {
-            with_runner!(&sim.robots[l].runner, r => r.controller.protocol().formation().map(|(f, h)| (f.clone(), h)))
+            sim.robots[l]
+                .firmware
+                .protocol()
+                .formation()
+                .map(|(f, h)| (f.clone(), h))
         });
         let mut z_bar = Vec::new();
         let mut z_true = Vec::new();
@@ -96,10 +99,10 @@ impl Sample {
                 .iter()
                 .filter(|r| r.team == 0 && sim.alive(r.index))
             {
-                let (id, place) = with_runner!(&robot.runner, r => {
-                    let id = r.controller.id();
-                    (id, r.controller.protocol().place_of(id))
-                });
+                let (id, place) = {
+                    let id = robot.firmware.id();
+                    (id, robot.firmware.protocol().place_of(id))
+                };
                 let (Some(place), Some(out), false) = (
                     place,
                     robot.last.as_ref(),

@@ -10,6 +10,7 @@
 //! of threads.
 
 pub mod diagnosis;
+pub mod firmware;
 pub mod metrics;
 pub mod recording;
 pub mod robot;
@@ -24,15 +25,15 @@ use rayon::prelude::*;
 use crate::scenario::{
     FaultKind, LocalizationSpec, Mode, ObstacleSpec, Placer, RoleSpec, Scenario, Trigger,
 };
-use crate::with_runner;
 use crate::world::World;
 use crate::world::body::Body;
 use crate::world::geometry::{Obstacle, P2};
 use crate::world::noise::Noise;
 use crate::world::radio::{RadioSpec, Receiver};
 use crate::world::sensors::{CameraSpec, measure_odometry};
+use firmware_core::localization::ParticleCount;
 use metrics::{Metrics, Sample};
-use robot::{AnyRunner, RobotSetup, Senses, SimRobot, TeamSetup, controller_config};
+use robot::{RobotSetup, Senses, SimRobot, TeamSetup, controller_config};
 
 /// The operator factor k = 1 + α e^(-q) of Definition 2, from the wire's quantised α and q, as
 /// the robots themselves compute it.
@@ -48,7 +49,7 @@ const BUMPER_SEGMENTS: f64 = 8.0;
 
 /// What a body's bumpers report for a touch in world direction `toward` (unit), heading `theta`.
 fn bumper_reading(toward: P2, theta: f64) -> firmware_core::sensors::Contact {
-    let bearing = crate::world::sensors::wrap(toward.y.atan2(toward.x) - theta);
+    let bearing = crate::world::geometry::wrap(toward.y.atan2(toward.x) - theta);
     let segment = std::f64::consts::TAU / BUMPER_SEGMENTS;
     firmware_core::sensors::Contact {
         bearing_rad: ((bearing / segment).round() * segment) as f32,
@@ -269,7 +270,9 @@ impl Simulation {
                 seed,
             };
             let config = controller_config(setup, &team);
-            let runner = AnyRunner::new(setup.particles, config)
+            let firmware = ParticleCount::new(setup.particles)
+                .map_err(anyhow::Error::from)
+                .and_then(|n| firmware::build(n, config))
                 .with_context(|| format!("robot {}", setup.name))?;
             let markers_of = setups
                 .iter()
@@ -295,7 +298,7 @@ impl Simulation {
                 },
                 id: setup.id,
                 alpha: setup.alpha,
-                runner,
+                firmware,
                 senses: Senses {
                     odometry: setup.odometry,
                     camera: setup.camera,
@@ -410,10 +413,10 @@ impl Simulation {
             if let Some(toward) = self.world.pressed.get(robot.index).copied().flatten() {
                 let b = &self.world.bodies[robot.index];
                 let contact = bumper_reading(toward, b.theta);
-                with_runner!(&mut robot.runner, r => r.drive.contact = Some(contact));
+                robot.firmware.ports().drive.contact = Some(contact);
             }
             let measured = measure_odometry(&robot.senses.odometry, *inc, &mut robot.noise[0]);
-            with_runner!(&mut robot.runner, r => r.odometer.accumulate(measured));
+            robot.firmware.ports().odometer.accumulate(measured);
         }
         self.physics_step += 1;
         if !self.physics_step.is_multiple_of(self.control_every) {
@@ -441,14 +444,14 @@ impl Simulation {
                 let markers = |j: usize| robot.senses.markers_of.get(j).copied().flatten();
                 let frame =
                     world.camera_frame(i, &robot.senses.camera, &markers, &mut robot.noise[1]);
-                with_runner!(&mut robot.runner, r => r.camera.frame = Some(frame));
+                robot.firmware.ports().camera.frame = Some(frame);
             }
             if let (0, Some(laser)) = (control_index % laser_every, robot.senses.laser) {
                 let scan = world.laser_scan(i, &laser, &mut robot.noise[2]);
                 if record {
                     robot.recorded_scan = Some(scan.clone());
                 }
-                with_runner!(&mut robot.runner, r => r.range.scan = Some(scan));
+                robot.firmware.ports().range.scan = Some(scan);
             }
             let tracker = robot.senses.tracker.map(|(sigma, bias)| {
                 let b = &world.bodies[i];
@@ -584,7 +587,7 @@ impl Simulation {
                     self.metrics.event(t, &self.robots[i].name, "died");
                 }
                 (FaultKind::CameraDark, Some(i)) => {
-                    with_runner!(&mut self.robots[i].runner, r => r.camera.failed = true);
+                    self.robots[i].firmware.ports().camera.failed = true;
                     self.metrics
                         .event(t, &self.robots[i].name, "camera went dark");
                 }
@@ -637,10 +640,10 @@ impl Simulation {
                     robot.approach.remove(0);
                 }
                 match robot.approach.first() {
-                    Some(&next) => {
-                        with_runner!(&mut robot.runner, r => r.controller.set_goal(Vec2::new(next.x as f32, next.y as f32)))
-                    }
-                    None => with_runner!(&mut robot.runner, r => r.controller.clear_goal()),
+                    Some(&next) => robot
+                        .firmware
+                        .set_goal(Vec2::new(next.x as f32, next.y as f32)),
+                    None => robot.firmware.clear_goal(),
                 }
             }
         }
@@ -648,7 +651,7 @@ impl Simulation {
             if self.physics_step == self.control_every {
                 for (robot, goal) in self.robots.iter_mut().zip(&self.goals) {
                     if let Some(g) = *goal {
-                        with_runner!(&mut robot.runner, r => r.controller.set_goal(Vec2::new(g.x as f32, g.y as f32)));
+                        robot.firmware.set_goal(Vec2::new(g.x as f32, g.y as f32));
                     }
                 }
             }
@@ -668,7 +671,13 @@ impl Simulation {
             // The firmware's mission behaviour switches by itself: follow it.
             Trigger::NarrowPassage | Trigger::PassageCleared => {
                 let leader = self.leader();
-                let in_force = leader.and_then(|l| with_runner!(&self.robots[l].runner, r => r.controller.protocol().formation().map(|(f, _)| f.shape())));
+                let in_force = leader.and_then(|l| {
+                    self.robots[l]
+                        .firmware
+                        .protocol()
+                        .formation()
+                        .map(|(f, _)| f.shape())
+                });
                 let fired = match step.trigger {
                     Trigger::NarrowPassage => in_force == Some(step.shape),
                     _ => in_force.is_some_and(|s| s != self.scenario.formations[next - 1].shape),
@@ -714,14 +723,14 @@ impl Simulation {
                 let speed = robot.route_speed as f32;
                 let waypoints = &self.waypoints;
                 let started = match &formations[robot.team] {
-                    Ok(f) if alive => with_runner!(&mut robot.runner, r => {
-                        let started = r.controller.start_in(f, heading, eps);
+                    Ok(f) if alive => {
+                        let started = robot.firmware.start_in(f, heading, eps);
                         if started.is_ok() && !waypoints.is_empty() {
-                            r.controller.start_route(waypoints, speed)
+                            robot.firmware.start_route(waypoints, speed)
                         } else {
                             started
                         }
-                    })
+                    }
                     .map_err(|e| e.to_string()),
                     Ok(_) => Ok(()),
                     Err(e) => Err(e.to_string()),
@@ -738,7 +747,9 @@ impl Simulation {
                 let commanded = formation_for(members_of(team))
                     .map_err(|e| e.to_string())
                     .and_then(|f| {
-                        with_runner!(&mut self.robots[l].runner, r => r.controller.command_formation(now, &f, heading, eps))
+                        self.robots[l]
+                            .firmware
+                            .command_formation(now, &f, heading, eps)
                             .map_err(|e| e.to_string())
                     });
                 if let Err(e) = commanded {
@@ -766,7 +777,11 @@ impl Simulation {
             return false;
         };
         let in_force = self.leader().and_then(|l| {
-            with_runner!(&self.robots[l].runner, r => r.controller.protocol().formation().map(|(f, _)| (f.shape(), f.scale())))
+            self.robots[l]
+                .firmware
+                .protocol()
+                .formation()
+                .map(|(f, _)| (f.shape(), f.scale()))
         });
         in_force.is_some_and(|(shape, scale)| {
             shape == step.shape

@@ -11,7 +11,6 @@ use firmware_core::geometry::Vec2;
 use firmware_core::sensors::RangeScan;
 
 use super::Simulation;
-use crate::with_runner;
 use crate::world::CONTACT_HYSTERESIS_S;
 
 /// At most this many particles a robot are kept per instant: enough to show the cloud's shape
@@ -179,16 +178,12 @@ impl Recording {
                 let particles = if robot.senses.tracker.is_some() {
                     Vec::new()
                 } else {
-                    with_runner!(&robot.runner, r => {
-                        let n = r.controller.filter().particles().count();
-                        let stride = n.div_ceil(PARTICLES_KEPT).max(1);
-                        r.controller
-                            .filter()
-                            .particles()
-                            .step_by(stride)
-                            .map(|(p, _)| (p.x, p.y))
-                            .collect()
-                    })
+                    {
+                        let n = robot.firmware.particles();
+                        robot
+                            .firmware
+                            .particle_positions(n.div_ceil(PARTICLES_KEPT))
+                    }
                 };
                 Some(RobotFrame {
                     truth: (body.position.x, body.position.y, body.theta),
@@ -219,9 +214,12 @@ fn places(sim: &Simulation) -> Vec<(f64, f64)> {
     let Some(leader) = sim.leader() else {
         return Vec::new();
     };
-    let Some((formation, heading)) = with_runner!(&sim.robots[leader].runner, r => {
-        r.controller.protocol().formation().map(|(f, h)| (f.clone(), h))
-    }) else {
+    let Some((formation, heading)) = sim.robots[leader]
+        .firmware
+        .protocol()
+        .formation()
+        .map(|(f, h)| (f.clone(), h))
+    else {
         return Vec::new();
     };
     let mut offsets = vec![Vec2::zeros(); formation.len()];
@@ -232,12 +230,12 @@ fn places(sim: &Simulation) -> Vec<(f64, f64)> {
         .iter()
         .filter(|r| r.team == 0 && sim.alive(r.index))
     {
-        let place = with_runner!(&robot.runner, r => {
-            let id = r.controller.id();
+        let place = {
+            let id = robot.firmware.id();
             (id != protocol::RobotId::UNASSIGNED)
-                .then(|| r.controller.protocol().place_of(id))
+                .then(|| robot.firmware.protocol().place_of(id))
                 .flatten()
-        });
+        };
         let Some(offset) = place.and_then(|p| offsets.get(p)) else {
             continue;
         };

@@ -2,16 +2,16 @@
 //! on world ports, and how the world senses for it.
 
 use firmware_core::controller::{
-    BodySpec as FirmwareBody, Controller, ControllerConfig, Localization, Outputs, PassagePolicy,
+    BodySpec as FirmwareBody, ControllerConfig, Localization, Outputs, PassagePolicy,
 };
 use firmware_core::formation::ProtocolConfig;
 use firmware_core::geometry::{Pose, Vec2};
-use firmware_core::hal::Runner;
 use firmware_core::localization::{Bounds, FilterConfig, Landmark, LandmarkMap};
 use firmware_core::motion::{LeggedSpec, WheeledSpec};
 use firmware_core::time::{Duration, Instant};
-use hal_mock::world::{CameraPort, DrivePort, OdometerPort, RadioPort, RangePort};
 use protocol::{Body, RobotId, Role, TeamKey};
+
+use super::firmware::Firmware;
 
 use crate::scenario::{LocalizationSpec, RoleSpec};
 use crate::world::body::{Actuation, BodyKind, BodySpec};
@@ -21,65 +21,6 @@ use crate::world::sensors::{CameraSpec, LaserSpec, OdometrySpec};
 
 /// The team key of every simulated team (teams are told apart by their radio channel).
 pub const SIM_KEY: TeamKey = TeamKey(*b"host-sim team k.");
-
-pub type PortRunner<const N: usize> =
-    Runner<RadioPort, OdometerPort, CameraPort, RangePort, DrivePort, N>;
-
-/// The firmware with its particle count (a const generic), whichever the scenario chose.
-#[derive(Debug)]
-#[allow(clippy::large_enum_variant)]
-pub enum AnyRunner {
-    /// 64 particles.
-    P64(Box<PortRunner<64>>),
-    /// 128 particles.
-    P128(Box<PortRunner<128>>),
-    /// 256 particles.
-    P256(Box<PortRunner<256>>),
-    /// 512 particles.
-    P512(Box<PortRunner<512>>),
-}
-
-/// Runs `$body` with `$r` bound to the runner, whatever its particle count.
-#[macro_export]
-macro_rules! with_runner {
-    ($any:expr, $r:ident => $body:expr) => {
-        match $any {
-            $crate::sim::robot::AnyRunner::P64($r) => $body,
-            $crate::sim::robot::AnyRunner::P128($r) => $body,
-            $crate::sim::robot::AnyRunner::P256($r) => $body,
-            $crate::sim::robot::AnyRunner::P512($r) => $body,
-        }
-    };
-}
-
-fn build<const N: usize>(config: ControllerConfig) -> anyhow::Result<Box<PortRunner<N>>> {
-    let controller =
-        Controller::<N>::new(config).map_err(|e| anyhow::anyhow!("robot configuration: {e}"))?;
-    Ok(Box::new(Runner::new(
-        controller,
-        RadioPort::default(),
-        OdometerPort::default(),
-        CameraPort::default(),
-        RangePort::default(),
-        DrivePort::default(),
-    )))
-}
-
-impl AnyRunner {
-    /// A runner for `particles` particles (64, 128, 256 or 512).
-    ///
-    /// # Errors
-    /// Another count, or a configuration the firmware refuses.
-    pub fn new(particles: usize, config: ControllerConfig) -> anyhow::Result<Self> {
-        Ok(match particles {
-            64 => AnyRunner::P64(build(config)?),
-            128 => AnyRunner::P128(build(config)?),
-            256 => AnyRunner::P256(build(config)?),
-            512 => AnyRunner::P512(build(config)?),
-            n => anyhow::bail!("particles must be 64, 128, 256 or 512, not {n}"),
-        })
-    }
-}
 
 /// How a robot senses, as the world simulates it.
 #[derive(Debug, Clone)]
@@ -112,7 +53,7 @@ pub struct SimRobot {
     /// Its heterogeneous factor α.
     pub alpha: f64,
     /// The firmware.
-    pub runner: AnyRunner,
+    pub firmware: Box<dyn Firmware>,
     /// How it senses.
     pub senses: Senses,
     /// Waypoints still to drive through alone before the formation.
@@ -287,7 +228,7 @@ pub fn controller_config(robot: &RobotSetup, team: &TeamSetup) -> ControllerConf
 impl SimRobot {
     /// The actuation its last drive command asks of the body.
     pub fn actuation(&self) -> Actuation {
-        let command = with_runner!(&self.runner, r => r.drive.command);
+        let command = self.firmware.drive().command;
         command.map_or(Actuation::default(), |c| {
             let (vx, vy, omega) = c.body_velocity();
             Actuation {
@@ -300,17 +241,17 @@ impl SimRobot {
 
     /// One control step of the firmware.
     pub fn poll(&mut self, now: Instant, tracker: Option<Pose>) {
-        let out = with_runner!(&mut self.runner, r => r.poll_tracked(now, tracker));
+        let out = self.firmware.poll_tracked(now, tracker);
         self.last = Some(out);
     }
 
     /// Frames sent since the last call.
     pub fn take_sent(&mut self) -> Vec<Vec<u8>> {
-        with_runner!(&mut self.runner, r => std::mem::take(&mut r.radio.outbox))
+        std::mem::take(&mut self.firmware.ports().radio.outbox)
     }
 
     /// Delivers a frame.
     pub fn deliver(&mut self, frame: Vec<u8>) {
-        with_runner!(&mut self.runner, r => r.radio.inbox.push_back(frame));
+        self.firmware.ports().radio.inbox.push_back(frame);
     }
 }

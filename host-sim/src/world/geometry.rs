@@ -1,6 +1,11 @@
 //! Obstacles of the simulated world and the geometric queries the sensors and collisions need.
 //! The world computes in f64: it is the ground truth the f32 firmware is measured against.
 
+/// An angle wrapped into [-π, π): the host's one angle wrap.
+pub fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
 /// A point or vector in the world, metres.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct P2 {

@@ -6,7 +6,7 @@ use protocol::RobotId;
 
 use super::World;
 use super::body::Increment;
-use super::geometry::P2;
+use super::geometry::{P2, wrap};
 use super::noise::Noise;
 
 /// How an odometer errs. Errors are a random walk: their variance grows with the motion.
@@ -267,9 +267,4 @@ impl World {
         }
         scan
     }
-}
-
-/// Wraps into [-π, π).
-pub fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }

@@ -13,7 +13,8 @@ use firmware_core::avoidance::{
     Avoider, AvoiderParams, Obstacle, ObstacleSource, Obstacles, Rotation, Shape, Steer,
     StuckReason, perception,
 };
-use firmware_core::geometry::{Pose, Vec2, wrap_angle};
+use firmware_core::fastmath;
+use firmware_core::geometry::{Pose, Vec2};
 use firmware_core::motion::{
     BodyCommand, BodyController, BodyLimits, Demand, LeggedLimits, LeggedSpec, WheeledLimits,
     WheeledSpec,
@@ -333,7 +334,7 @@ pub fn integrate(pose: Pose, cmd: BodyCommand, h: f32) -> Pose {
     Pose::new(
         pose.x + ct * dx - st * dy,
         pose.y + st * dx + ct * dy,
-        wrap_angle(th + dth),
+        fastmath::wrap(th + dth),
     )
 }
 

@@ -2,11 +2,11 @@
 
 use super::{Avoider, CREEP_SPEED, Work};
 use crate::avoidance::Steer;
-use crate::avoidance::geom::norm;
 use crate::avoidance::limit_cycle::Rotation;
 use crate::avoidance::obstacle::Obstacle;
 use crate::fastmath::sin_cos;
 use crate::geometry::Vec2;
+use crate::geometry::norm;
 
 impl Avoider {
     /// Rule 7, the braking barrier: scales the desired velocity down so that the robot closes on

@@ -3,10 +3,10 @@
 
 use super::{Avoider, Work};
 use crate::avoidance::Steer;
-use crate::avoidance::geom::norm;
 use crate::avoidance::limit_cycle::{LimitCycle, Rotation};
 use crate::avoidance::obstacle::{CycleFactors, Obstacle, ObstacleSource};
 use crate::geometry::Vec2;
+use crate::geometry::norm;
 
 impl Avoider {
     /// Rules 5 and 6: the blended field of the engaged obstacles, or the free velocity.

@@ -106,12 +106,13 @@ mod senses;
 pub use outcome::{Steer, StuckReason};
 pub use params::{AvoiderParams, ParamsError};
 
-use super::geom::{MAX_COORD_M, MAX_SPEED_M_S, norm, norm2, vec_within};
 use super::limit_cycle::{Rotation, time_variable_radius};
 use super::obstacle::{ObstacleSource, Obstacles, Shape};
+use crate::avoidance::bounds::{MAX_COORD_M, MAX_SPEED_M_S, vec_within};
 use crate::config::MAX_OBSTACLES;
 use crate::fastmath::sin_cos;
 use crate::geometry::{Pose, Vec2};
+use crate::geometry::{norm, norm2};
 use crate::inplace::init_fields;
 use crate::time::Instant;
 use core::mem::MaybeUninit;

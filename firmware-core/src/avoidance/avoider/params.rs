@@ -1,6 +1,6 @@
 //! The avoider's parameters, their defaults and their validation.
 
-use crate::avoidance::geom::MAX_SPEED_M_S;
+use crate::avoidance::bounds::MAX_SPEED_M_S;
 use crate::avoidance::obstacle::Characters;
 use crate::time::Duration;
 use core::fmt;

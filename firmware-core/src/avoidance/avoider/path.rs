@@ -2,9 +2,9 @@
 //! clears it.
 
 use super::Work;
-use crate::avoidance::geom::{point_segment_distance2, segment_segment_distance2};
 use crate::avoidance::obstacle::{Obstacle, Shape};
 use crate::geometry::Vec2;
+use crate::geometry::{point_segment_distance2, segment_segment_distance2};
 
 /// The straight relative path p + rel·t, t ∈ [0, horizon], against one obstacle's core.
 pub(super) struct PathTest {

@@ -2,13 +2,13 @@
 //! cluster is rounded in, remembered across steps.
 
 use super::{Avoider, Record, Work};
-use crate::avoidance::geom::{
-    angle_between, norm, norm2, point_segment_distance2, segment_segment_distance2,
-};
 use crate::avoidance::limit_cycle::Rotation;
 use crate::avoidance::obstacle::{Obstacle, ObstacleSource, Shape};
 use crate::config::MAX_OBSTACLES;
 use crate::geometry::Vec2;
+use crate::geometry::{
+    angle_between, norm, norm2, point_segment_distance2, segment_segment_distance2,
+};
 use crate::time::Instant;
 use core::f32::consts::FRAC_PI_2;
 
@@ -171,8 +171,8 @@ impl Avoider {
             widen(phi_q, w.d);
             if let Shape::Segment { a, b, .. } = o.shape() {
                 for end in [a, b] {
-                    let phi = phi_q
-                        + crate::geometry::wrap_angle(angle_between(reference, end - p) - phi_q);
+                    let phi =
+                        phi_q + crate::fastmath::wrap(angle_between(reference, end - p) - phi_q);
                     widen(phi, norm(end - p));
                 }
             }

@@ -104,7 +104,7 @@ pub fn extract_obstacles_masked(
             Some(r) => {
                 let joins = last.is_some_and(|q| {
                     let gap = p.cluster_gap + p.gap_per_metre * r;
-                    crate::avoidance::geom::norm2(beam.point - q) <= gap * gap
+                    crate::geometry::norm2(beam.point - q) <= gap * gap
                 });
                 if !joins {
                     emit_cluster(&cluster, p, robot, out, &mut report);
@@ -144,10 +144,10 @@ fn emit_cluster(
         return;
     };
     // Width: the larger of the end-to-end chord and the farthest point from the first.
-    let mut width2 = crate::avoidance::geom::norm2(last - first);
+    let mut width2 = crate::geometry::norm2(last - first);
     for &q in pts {
         // fastmath::max: no fmaxf call per point (a NaN distance keeps the running value).
-        width2 = crate::fastmath::max(crate::avoidance::geom::norm2(q - first), width2);
+        width2 = crate::fastmath::max(crate::geometry::norm2(q - first), width2);
     }
     if width2 <= p.max_circle_diameter * p.max_circle_diameter {
         emit_circle(pts, p, robot, out, report);
@@ -163,7 +163,7 @@ fn emit_cluster(
         // Squared deviations: one square root per segment, not per point.
         let mut worst = (i, 0.0f32);
         for (k, &q) in pts.iter().enumerate().take(j + 1).skip(i) {
-            let dev2 = crate::avoidance::geom::point_segment_distance2(q, a, b);
+            let dev2 = crate::geometry::point_segment_distance2(q, a, b);
             if dev2 > worst.1 {
                 worst = (k, dev2);
             }
@@ -199,7 +199,7 @@ fn emit_circle(
     let centre = fit_circle_centre(pts, mean, robot, 0.5 * p.max_circle_diameter).unwrap_or(mean);
     let mut radius2 = 0.0f32;
     for &q in pts {
-        radius2 = crate::fastmath::max(crate::avoidance::geom::norm2(q - centre), radius2);
+        radius2 = crate::fastmath::max(crate::geometry::norm2(q - centre), radius2);
     }
     let radius = crate::fastmath::sqrt(radius2) + p.inflate.max(1e-3);
     match Obstacle::circle(ObstacleSource::Scan, centre, radius) {

@@ -75,12 +75,15 @@ pub(super) fn scan_ok(scan: &RangeScan) -> bool {
         && scan.angle_increment > 0.0
         && scan.max_range.is_finite()
         && scan.max_range > 0.0
-        && scan.max_range <= crate::avoidance::geom::MAX_SIZE_M
+        && scan.max_range <= crate::avoidance::bounds::MAX_SIZE_M
 }
 
 pub(super) fn pose_ok(pose: &Pose) -> bool {
     pose.is_finite()
-        && crate::avoidance::geom::vec_within(pose.position(), crate::avoidance::geom::MAX_COORD_M)
+        && crate::avoidance::bounds::vec_within(
+            pose.position(),
+            crate::avoidance::bounds::MAX_COORD_M,
+        )
 }
 
 #[cfg(test)]

@@ -85,7 +85,7 @@ pub fn detect_narrow_passage_masked(
         }
         let d = beam.point - robot;
         let along = h.dot(&d);
-        let across = crate::avoidance::geom::cross(h, d);
+        let across = crate::geometry::cross(h, d);
         if along < 0.0 || along >= lookahead + slice_len || across.abs() > half {
             continue;
         }
@@ -177,9 +177,9 @@ enum Seen {
 /// What the beam toward `at` says of it.
 fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
     let d = at - pose.position();
-    let dist = crate::avoidance::geom::norm(d);
+    let dist = crate::geometry::norm(d);
     let bearing =
-        crate::geometry::wrap_angle(crate::fastmath::atan2(d.y, d.x) - pose.theta - scan.angle_min);
+        crate::fastmath::wrap(crate::fastmath::atan2(d.y, d.x) - pose.theta - scan.angle_min);
     let bearing = if bearing < 0.0 {
         bearing + core::f32::consts::TAU
     } else {

@@ -11,7 +11,7 @@ use crate::formation::assign::Hungarian;
 use crate::formation::operator::{Factor, Operator};
 use crate::formation::route::Route;
 use crate::formation::shape::{Formation, Rotation};
-use crate::geometry::{Pose, Vec2, wrap_angle};
+use crate::geometry::{Pose, Vec2};
 use crate::inplace::{init_array, init_fields};
 use crate::time::{Duration, Instant};
 use protocol::{
@@ -453,7 +453,7 @@ impl Protocol {
         let target = if placed {
             self.target_bar().map(|t| {
                 let p = k.invert_point(t);
-                Pose::new(p.x, p.y, wrap_angle(heading / k.value()))
+                Pose::new(p.x, p.y, fastmath::wrap(heading / k.value()))
             })
         } else {
             None

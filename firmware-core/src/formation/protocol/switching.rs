@@ -2,6 +2,7 @@
 //! and the least-travel assignment of places.
 
 use super::*;
+use crate::geometry::norm;
 
 impl Protocol {
     /// Issues a formation switch: `formation` at `heading` with gain `epsilon`, effective
@@ -223,7 +224,7 @@ impl Protocol {
                     .and_then(|m| old.formation.world_offset(m.place as usize, &old.rotation))
                     .unwrap_or_else(Vec2::zeros);
                 let to = new.world_offset(c, rotation).unwrap_or_else(Vec2::zeros);
-                (from - to).norm()
+                norm(from - to)
             };
             if self
                 .hungarian
@@ -308,7 +309,7 @@ impl Protocol {
                     .and_then(|m| m.x_bar)
                     .unwrap_or(centre);
                 let f = new.world_offset(c, rotation).unwrap_or_else(Vec2::zeros);
-                (x - centre - f).norm()
+                norm(x - centre - f)
             };
             match self
                 .hungarian

@@ -1,6 +1,7 @@
 //! Travel: the formation's centre carried along a route by the independent robots' targets.
 
 use super::*;
+use crate::geometry::norm;
 
 impl Protocol {
     /// The route's contribution in one slot for an independent robot whose centre estimate is
@@ -20,7 +21,7 @@ impl Protocol {
         t.progress = t.progress.max(t.route.project(z)).min(t.route.length());
         let carrot = t.route.at(t.progress + t.step);
         let d = carrot - z;
-        let n = d.norm();
+        let n = norm(d);
         if n > t.step && n > 0.0 {
             d * (t.step / n)
         } else {
