@@ -4,9 +4,10 @@
 /// Most robots in a team: the formation tables, slot schedule and replay windows are this long.
 ///
 /// Set at build time by the environment variable `HETFORM_MAX_ROBOTS` (1 to 254, default 64),
-/// the way smoltcp sizes its tables: `Controller<128>` takes about 155 bytes a robot on a 32-bit
-/// target (9.4 KB at 8, 18.1 KB at 64), so a chip that flies a small team builds with a small
-/// number (`firmware-mcu` uses 8, through `[env]` in its `.cargo/config.toml`). `build.rs`
+/// the way smoltcp sizes its tables: the Controller's tables grow linearly with it (its size at 8
+/// is `size_controller_bytes` in `firmware-mcu/expected/budget.json`), so a chip that flies a
+/// small team builds with a small number (`firmware-mcu` uses 8, through `[env]` in its
+/// `.cargo/config.toml`). `build.rs`
 /// refuses values outside the range; cargo rebuilds when the variable changes.
 pub const MAX_ROBOTS: usize = include!(concat!(env!("OUT_DIR"), "/max_robots.rs"));
 

@@ -1,12 +1,13 @@
 //! Fast f32 math for the hot paths, one module for the whole firmware.
 //!
 //! On a Cortex-M4F, `libm`'s f32 functions are not what their names suggest: `sinf`/`cosf`
-//! reduce and evaluate in f64, which the single-precision FPU emulates in software (measured
-//! under QEMU: about 1300 instructions a call), `sqrtf` is an integer routine although the FPU
+//! reduce and evaluate in f64, which the single-precision FPU emulates in software, `sqrtf` is an integer routine although the FPU
 //! has `VSQRT.F32`, `roundf` and `floorf` are bit manipulations that LTO inlines by the dozen, and
 //! `f32::max`/`f32::min` become calls of `fmaxf`/`fminf` (FPv4 has no `VMAXNM`). The functions
 //! here are what the firmware uses instead; each states its error bound, and the tests below
-//! check it (against f64, or bit for bit against `libm`).
+//! check it (against f64, or bit for bit against `libm`). What each costs on a Cortex-M4F, and
+//! what libm's costs, `firmware-mcu/check.py` counts under QEMU and pins in
+//! `firmware-mcu/expected/budget.json` (its README's fastmath table).
 //!
 //! | function | instead of | error |
 //! | --- | --- | --- |
@@ -14,7 +15,7 @@
 //! | [`sqrt`] | `sqrtf` | exact (IEEE, correctly rounded): `VSQRT.F32` on an FPU, `libm` elsewhere |
 //! | [`round`] | `roundf` | exact: the same bits as `roundf` for every input |
 //! | [`wrap`] | `libm::floorf` arithmetic | the firmware's one angle wrap: into [−π, π]; a − 2πk to within \|a\|·2·10⁻⁷ |
-//! | [`atan2`] | — | `libm::atan2f` itself: pure f32, about 90 instructions |
+//! | [`atan2`] | — | `libm::atan2f` itself: pure f32 |
 //! | [`max`], [`min`] | `f32::max`, `f32::min` | exact for numbers; NaN handling differs (documented) |
 //! | [`normal`] | [`Rng::normal`] | unit variance, Irwin-Hall(4) shape, a quarter of the cost |
 
@@ -24,7 +25,7 @@ use core::f32::consts::{PI, TAU};
 /// (sin x, cos x) in f32 arithmetic: three-part Cody-Waite reduction to [−π/4, π/4] and the
 /// minimax polynomials of Cephes' `sinf`/`cosf`. Absolute error below 3·10⁻⁷ for |x| ≤ 10³ and
 /// 10⁻⁶ for |x| ≤ 10⁴ (the reduction loses bits as |x| grows); |x| above 10⁵ is first wrapped
-/// into [−π, π]. Non-finite x gives (0, 1). About 40 instructions on a Cortex-M4F.
+/// into [−π, π]. Non-finite x gives (0, 1).
 ///
 /// Not inlined (a hundred inlined copies cost 4 KB of flash); the per-particle loops use the
 /// inlined form.
@@ -150,9 +151,9 @@ fn wrap_outside(a: f32) -> f32 {
     (a - k * TAU).clamp(-PI, PI)
 }
 
-/// atan2(y, x) in [−π, π]: `libm::atan2f`, which is pure f32 and about 90 instructions on a
-/// Cortex-M4F (measured; a polynomial of our own saved ten and cost accuracy), so the hot paths
-/// may call it; here so that every math call of the firmware goes through one module.
+/// atan2(y, x) in [−π, π]: `libm::atan2f`, which is pure f32 and cheap on a Cortex-M4F
+/// (`libm_atan2f` in the budget; a polynomial of our own saved little and cost accuracy), so the
+/// hot paths may call it; here so that every math call of the firmware goes through one module.
 #[inline]
 pub fn atan2(y: f32, x: f32) -> f32 {
     libm::atan2f(y, x)

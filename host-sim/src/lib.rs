@@ -8,6 +8,7 @@ pub mod mcap_export;
 pub mod mrclam;
 pub mod paper;
 pub mod plot;
+pub mod readme;
 pub mod replay;
 pub mod run;
 pub mod scenario;

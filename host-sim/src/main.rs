@@ -55,7 +55,7 @@ fn check_flags(command: &Command) -> Result<(), String> {
                     num(a.seconds)
                 ));
             }
-            if a.robots == 0 {
+            if a.robots.contains(&0) {
                 return Err("invalid value '0' for '--robots': must be at least 1".into());
             }
             particles(a.particles)?;
@@ -68,14 +68,15 @@ fn check_flags(command: &Command) -> Result<(), String> {
                     ));
                 }
             }
-            let need = memory::robots_bytes(a.robots as u64, memory::runner_bytes(a.particles));
+            // Sizes run one after another: the largest is what must fit.
+            let largest = a.robots.iter().copied().max().unwrap_or(0);
+            let need = memory::robots_bytes(largest as u64, memory::runner_bytes(a.particles));
             if let Some(free) = memory::available()
                 && need > free
             {
                 return Err(format!(
-                    "invalid value '{}' for '--robots': the robots would need about {} of \
+                    "invalid value '{largest}' for '--robots': the robots would need about {} of \
                      memory, more than the {} available",
-                    a.robots,
                     memory::human(need),
                     memory::human(free)
                 ));

@@ -113,9 +113,11 @@ fn circle8_runs_on_both_sides_with_sane_figures() {
 #[test]
 fn the_readme_shows_the_figures_file() {
     let readme = std::fs::read_to_string(repo().join("README.md")).expect("README.md");
-    let section = report::section_of(&readme).expect("README has the crowd section");
+    let section = report::README
+        .find(&readme)
+        .expect("README has the crowd section");
     assert!(
-        section == report::readme_section(&expected()),
+        section == report::README.render(&report::readme_body(&expected())),
         "README's crowd section is stale: run `cargo run --release -p host-sim -- crowd --from \
          host-sim/expected/crowd.json --readme README.md`"
     );

@@ -162,7 +162,9 @@ fn the_readme_tables_are_the_checked_in_figures() {
     let readme_path = workspace().join("README.md");
     let readme = std::fs::read_to_string(&readme_path).expect("README.md");
     let tables = mrclam::readme_tables(&expected()).expect("tables");
-    let regenerated = mrclam::with_tables(&readme, &tables).expect("the README has the section");
+    let regenerated = mrclam::README
+        .replace(&readme, &tables)
+        .expect("the README has the section");
     assert!(
         regenerated == readme,
         "README.md's MRCLAM tables are not host-sim/expected/mrclam.json's: run `host-sim mrclam \

@@ -34,15 +34,12 @@
 //! ```
 //!
 //! # Cost on target
-//! Measured on a Cortex-M4 under QEMU (`mps2-an386`, `-icount shift=0`, release, fat LTO):
-//! `steer` with 8 obstacles (5 posts, 2 walls, a moving teammate) while avoiding, about 7.0k
-//! instructions a call and 1.1 KB of stack; with 16 obstacles in a dense patch, 17.6k (clusters
-//! are O(n²)). A [`crate::motion::BodyController::command`], 0.6k. [`perception::extract_obstacles`]
-//! on 181 beams, 32k and 2.0 KB of stack; [`perception::detect_narrow_passage`], 49k and 1.8 KB: run
-//! those two at the scan rate, not every control step. The hot paths use [`crate::fastmath`]
-//! instead of libm's `sinf`/`cosf` (which compute in f64: about 1240 instructions each on a
-//! Cortex-M4F; [`sin_cos`] takes some 40) and `sqrtf` (software; `fastmath::sqrt` is the FPU's
-//! `VSQRT`), and compare squared distances where they can.
+//! `firmware-mcu/check.py` counts the instructions of [`Avoider::steer`] with 1 and 8 obstacles,
+//! of [`perception::extract_obstacles`], [`perception::detect_narrow_passage`] and the scan
+//! tracker on a Cortex-M4F under QEMU, and pins them in `firmware-mcu/expected/budget.json`
+//! (the README there renders them). Rule 4's clusters are O(n²) in the obstacles. The two scan
+//! passes run at the scan rate, not every control step. The hot paths use [`crate::fastmath`]
+//! instead of libm (see there why) and compare squared distances where they can.
 //!
 //! # Not supported
 //! Obstacles are circles and segments: other shapes are unions of them (obstacles too close to

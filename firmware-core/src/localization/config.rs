@@ -164,7 +164,8 @@ pub struct FilterConfig {
     /// Range-scale self-calibration: the rate, in [0, 1), of the filter's running estimate of
     /// its camera's range scale (measured range over true range); 0 turns it off. A camera that
     /// infers range from a marker's apparent size reads every range a few percent long or short
-    /// (the MRCLAM robots: +3 % and +5 %), which no pose can explain and which biases the pose.
+    /// (as the MRCLAM robots' do: `host-sim mrclam --residuals` prints theirs), which no pose can
+    /// explain and which biases the pose.
     /// See [`ParticleFilter::range_scale`].
     ///
     /// [`ParticleFilter::range_scale`]: crate::localization::ParticleFilter::range_scale

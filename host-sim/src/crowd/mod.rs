@@ -313,7 +313,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         println!("{line}");
     }
     if let Some(readme) = &args.readme {
-        let changed = report::update_readme(readme, &suite)?;
+        let changed = report::README.update(readme, &report::readme_body(&suite))?;
         println!(
             "{} {}",
             readme.display(),

@@ -1,9 +1,10 @@
 //! The crowd benchmark's figures: the JSON file, the table, the targets checked against
 //! the figures, and the README's section generated from them.
 
+use crate::readme::Section;
 use std::path::Path;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 use super::Scene;
@@ -327,51 +328,19 @@ pub fn targets(suite: &Suite) -> Vec<String> {
     out
 }
 
-/// The line that opens the README's generated section.
-pub const README_BEGIN: &str = "<!-- crowd:begin: generated from host-sim/expected/crowd.json by `host-sim crowd --from host-sim/expected/crowd.json --readme README.md`; do not edit -->";
-/// The line that closes it.
-pub const README_END: &str = "<!-- crowd:end -->";
+/// The README's generated section of the crowd figures.
+pub const README: Section = Section {
+    begin: "<!-- crowd:begin: generated from host-sim/expected/crowd.json by `host-sim crowd --from host-sim/expected/crowd.json --readme README.md`; do not edit -->",
+    end: "<!-- crowd:end -->",
+};
 
-/// The README's generated section, markers included.
-pub fn readme_section(suite: &Suite) -> String {
-    let mut s = String::new();
-    s.push_str(README_BEGIN);
-    s.push('\n');
-    s.push_str(&table(suite));
+/// The body of the README's section: the table and the targets.
+pub fn readme_body(suite: &Suite) -> String {
+    let mut s = table(suite);
     s.push_str("\n\nAgainst the targets:\n\n");
     for line in targets(suite) {
         s.push_str(&line);
         s.push('\n');
     }
-    s.push_str(README_END);
     s
-}
-
-/// The generated section in `readme` text, markers included, if it has one.
-pub fn section_of(readme: &str) -> Option<&str> {
-    let begin = readme.find(README_BEGIN)?;
-    let end = readme[begin..].find(README_END)? + begin + README_END.len();
-    Some(&readme[begin..end])
-}
-
-/// Rewrites the README's generated section from `suite`; returns whether it changed.
-///
-/// # Errors
-/// The README cannot be read or written, or has no section (its two marker lines).
-pub fn update_readme(path: &Path, suite: &Suite) -> anyhow::Result<bool> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let Some(old) = section_of(&text) else {
-        bail!(
-            "{} has no crowd section: add the lines\n{README_BEGIN}\n{README_END}\nwhere the table goes",
-            path.display()
-        );
-    };
-    let new = readme_section(suite);
-    if old == new {
-        return Ok(false);
-    }
-    let updated = text.replacen(old, &new, 1);
-    std::fs::write(path, updated).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(true)
 }

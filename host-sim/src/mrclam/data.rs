@@ -7,10 +7,11 @@ use std::collections::HashMap;
 use std::path::Path;
 
 /// The dataset's "range" is the barcode's depth along the camera axis, not its distance:
-/// against Vicon truth its relative error is `c - 0.46 b²` on every robot (b the bearing,
-/// c = 0.03 to 0.05), which is `cos b ≈ 1 - b²/2` of a depth. Dividing by `cos b` turns it into
-/// the range the measurement models expect, and shrinks the relative error's spread from about
-/// 4 % to 1-1.5 % (the on-axis scale offset c, a calibration, is left in).
+/// against Vicon truth its relative error is `c - k b²` on every robot (b the bearing, c a few
+/// percent, k near ½), which is `cos b ≈ 1 - b²/2` of a depth. Dividing by `cos b` turns it into
+/// the range the measurement models expect and shrinks the relative error's spread (`host-sim
+/// mrclam --residuals`, with and without `--raw-range`, prints both); the on-axis scale offset
+/// c, a calibration, is left in.
 pub fn depth_to_range(depth: f32, bearing: f32) -> f32 {
     depth / bearing.cos().max(0.5)
 }

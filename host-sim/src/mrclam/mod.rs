@@ -50,8 +50,7 @@ pub use replay::{
     Mode, RANGE_SCALE_RATE, ReplayConfig, ReplayResult, RobotResult, TraceRow, replay,
 };
 pub use report::{
-    README_BEGIN, README_END, TARGETS, choice_score, headline, readme_tables, replay_seeds, round4,
-    seeds_json, with_tables,
+    README, TARGETS, choice_score, headline, readme_tables, replay_seeds, round4, seeds_json,
 };
 pub use residuals::{Residuals, measure as measure_residuals};
 pub use score::{Figures, Span};
@@ -274,10 +273,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
 }
 
 fn write_readme(path: &std::path::Path, figures: &serde_json::Value) -> anyhow::Result<()> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let updated = with_tables(&text, &readme_tables(figures)?)?;
-    std::fs::write(path, updated).with_context(|| format!("writing {}", path.display()))
+    README.update(path, &readme_tables(figures)?).map(drop)
 }
 
 /// The figures over `--seeds` seeds: the configuration the arguments give, and with
