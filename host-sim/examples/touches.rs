@@ -6,7 +6,6 @@
 use firmware_core::avoidance::ObstacleSource;
 use host_sim::family;
 use host_sim::sim::Simulation;
-use host_sim::with_runner;
 use rayon::prelude::*;
 
 struct State {
@@ -33,25 +32,28 @@ fn state(sim: &Simulation, a: usize, b: usize) -> State {
         ((e.x as f64 - body.position.x).powi(2) + (e.y as f64 - body.position.y).powi(2)).sqrt()
     });
     let now = firmware_core::time::Instant::from_micros((sim.time() * 1e6).round() as i64);
-    let (sigma, obstacles, sees) = with_runner!(&ra.runner, r => {
-        let c = &r.controller;
-        let cov = c.filter().summary(now).covariance;
-        let sigma = (cov.xx.max(cov.yy) as f64).sqrt();
-        let id_b = sim.robots[b].last.as_ref().map(|o| o.id);
-        let sees = c.obstacles().as_slice().iter().find(|o| {
-            matches!(o.source(), ObstacleSource::Teammate(id) if Some(id) == id_b)
-        }).and_then(|o| {
+    let fw = &ra.firmware;
+    let id_b = sim.robots[b].last.as_ref().map(|o| o.id);
+    let sees = fw
+        .obstacles()
+        .as_slice()
+        .iter()
+        .find(|o| matches!(o.source(), ObstacleSource::Teammate(id) if Some(id) == id_b))
+        .and_then(|o| {
             let e = est?;
             let centre = o.core_point(firmware_core::geometry::Vec2::new(e.x, e.y));
-            let rel_b = (centre.x - e.x) as f64;
-            let rel_b_y = (centre.y - e.y) as f64;
+            let (dx, dy) = ((centre.x - e.x) as f64, (centre.y - e.y) as f64);
             let tx = other.position.x - body.position.x;
             let ty = other.position.y - body.position.y;
             let v = o.velocity();
-            Some((((rel_b - tx).powi(2) + (rel_b_y - ty).powi(2)).sqrt(), o.size() as f64, v.norm() as f64))
+            let speed = ((v.x * v.x + v.y * v.y) as f64).sqrt();
+            Some((
+                ((dx - tx).powi(2) + (dy - ty).powi(2)).sqrt(),
+                o.size() as f64,
+                speed,
+            ))
         });
-        (sigma, c.obstacles().len(), sees)
-    });
+    let (sigma, obstacles) = (fw.position_sigma(now) as f64, fw.obstacles().len());
     State {
         err,
         sigma,

@@ -51,6 +51,10 @@ pub trait Firmware: std::fmt::Debug + Send {
     fn stats(&self) -> &ControllerStats;
     /// [`Controller::rx_stats`].
     fn rx_stats(&self) -> &RxStats;
+    /// [`Controller::obstacles`]: what the last step avoided (for diagnostics).
+    fn obstacles(&self) -> &firmware_core::avoidance::Obstacles;
+    /// The filter's worst-axis position σ at `now`, metres (for diagnostics).
+    fn position_sigma(&self, now: Instant) -> f32;
     /// Every `stride`-th particle's position (for the recording).
     fn particle_positions(&self, stride: usize) -> Vec<(f32, f32)>;
     /// The number of particles.
@@ -114,6 +118,13 @@ impl<const N: usize> Firmware for PortRunner<N> {
     }
     fn rx_stats(&self) -> &RxStats {
         self.controller.rx_stats()
+    }
+    fn obstacles(&self) -> &firmware_core::avoidance::Obstacles {
+        self.controller.obstacles()
+    }
+    fn position_sigma(&self, now: Instant) -> f32 {
+        let c = self.controller.filter().summary(now).covariance;
+        firmware_core::fastmath::sqrt(c.xx.max(c.yy).max(0.0))
     }
     fn particle_positions(&self, stride: usize) -> Vec<(f32, f32)> {
         let particles = self.controller.filter().particles();
