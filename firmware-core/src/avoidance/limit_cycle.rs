@@ -1,4 +1,5 @@
-//! The limit-cycle field of one obstacle: eqs. 5-9 of the paper.
+//! The limit-cycle field of one obstacle: eq. 5 and eq. 8 of the paper (the field), eq. 6 and
+//! eq. 7 (its Lyapunov function and absorbing region) and eq. 9 (the obstacle's frame).
 //!
 //! In the obstacle's frame (x̃, ỹ relative to its centre, rotated by its orientation θ0) the
 //! clockwise system of eq. 5 is
@@ -269,7 +270,8 @@ impl LimitCycle {
         norm2(p - self.centre)
     }
 
-    /// The closed form dV/dt = 2ργ(r² − V)V at `p`, the quantity of eqs. 6-7.
+    /// The closed form dV/dt = 2ργ(r² − V)V at `p` (eq. 6): negative outside the cycle and
+    /// positive inside, which makes the annulus of eq. 7 absorbing.
     pub fn lyapunov_rate(&self, p: Vec2) -> f32 {
         let v = self.lyapunov(p);
         2.0 * self.rho * self.gamma * (self.radius * self.radius - v) * v

@@ -1,6 +1,6 @@
 //! Real-time obstacle avoidance with time-variable limit cycles (Section 2.3 of the paper,
-//! eqs. 5-9, after Kim et al. 2003, "A real-time limit-cycle navigation method for fast mobile
-//! robots").
+//! eq. 5 to eq. 9, after Kim et al. 2003, "A real-time limit-cycle navigation method for fast
+//! mobile robots").
 //!
 //! - [`LimitCycle`]: one obstacle's field, eq. 5 (clockwise) or eq. 8 (counter-clockwise), the
 //!   transformation of eq. 9, the unicycle's heading and speed, the Lyapunov function of eq. 6,

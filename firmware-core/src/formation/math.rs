@@ -147,8 +147,8 @@ where
     Ok(updated)
 }
 
-/// One period (Definition 4): slots with broadcasters 0, 1, ..., N - 1 in turn (eqs. 11, 13,
-/// ..., 15 in sequence, the schedule r(t) of eq. 17).
+/// One period (Definition 4): slots with broadcasters 0, 1, ..., N - 1 in turn (eq. 11, eq. 13,
+/// ..., eq. 15 in sequence, the schedule r(t) of eq. 17).
 ///
 /// # Errors
 /// [`MathError::LengthMismatch`].
@@ -185,8 +185,8 @@ pub fn drift<T, const D: usize>(
     }
 }
 
-/// The formation error D = max over pairs |z_i - z_j|, z = x̄ - f: zero exactly when the team is
-/// in formation (Definition 3), independent of where the formation is. O(N²).
+/// The formation error D = max over pairs |z_i - z_j|, z = x̄ - f (eq. 18): zero exactly when the
+/// team is in formation (Definition 3), independent of where the formation is. O(N²).
 ///
 /// Mismatched lengths compare the common prefix.
 pub fn disagreement<T, const D: usize>(x: &[SVector<T, D>], f: &[SVector<T, D>]) -> T
@@ -209,7 +209,7 @@ where
     worst
 }
 
-/// The mean of z = x̄ - f (the formation's centre as the team currently sees it).
+/// The mean of z = x̄ - f (eq. 18; the formation's centre as the team currently sees it).
 ///
 /// Returns zero for an empty team.
 pub fn centre<T, const D: usize>(x: &[SVector<T, D>], f: &[SVector<T, D>]) -> SVector<T, D>
@@ -231,9 +231,10 @@ where
     sum / count
 }
 
-/// The product form of eq. 21 (see the module doc): for the broadcasters `schedule` (one per
-/// slot, in order), returns a = (1 - ε)^t and writes v with
-/// A_t = a I + 1 vᵀ, so that z_t = a z_0 + 1 (vᵀ z_0). Broadcasters outside `v` are skipped.
+/// The product A_t = Π (I + εL_r(i)) of eq. 19 and eq. 21, in closed form (see the module doc):
+/// for the broadcasters `schedule` (one per slot, in order), returns a = (1 - ε)^t and writes v
+/// with A_t = a I + 1 vᵀ, so that z_t = a z_0 + 1 (vᵀ z_0). Broadcasters outside `v` are
+/// skipped.
 pub fn product_form<T>(epsilon: T, schedule: impl IntoIterator<Item = usize>, v: &mut [T]) -> T
 where
     T: RealField + Copy,
@@ -254,8 +255,9 @@ where
     a
 }
 
-/// Applies the product form to a starting state: the z of every robot after the schedule,
-/// z_t,i = a z_0,i + Σ_j v_j z_0,j. Writes into `z` in place.
+/// Applies the product form to a starting state z_0 = X_0 - f (eq. 18): the z of every robot
+/// after the schedule, z_t,i = a z_0,i + Σ_j v_j z_0,j, that is X_t - f = A_t (X_0 - f) of
+/// eq. 20 (add f for eq. 21). Writes into `z` in place.
 ///
 /// # Errors
 /// [`MathError::LengthMismatch`] if `v` and `z` differ in length.

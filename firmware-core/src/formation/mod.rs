@@ -1,6 +1,6 @@
 //! The position-feedback formation protocol of Section 3: shapes (Definition 3,
 //! [`Formation`]), the heterogeneous operator (Definition 2, [`Operator`]), the round-robin
-//! protocol (eqs. 10-17, [`Protocol`]), travel along waypoints ([`Route`]), switching with
+//! protocol (eq. 10, eq. 17, [`Protocol`]), travel along waypoints ([`Route`]), switching with
 //! least-travel assignment ([`Hungarian`]), and the pure team-level mathematics ([`math`]) that
 //! proves and measures it.
 //!

@@ -85,7 +85,7 @@ impl Operator {
         self.alpha
     }
 
-    /// The factor k = 1 + α e^(-q) for validity `q`.
+    /// The factor k = 1 + α e^(-q) of Definition 2 for validity `q` (Definition 1).
     ///
     /// # Errors
     /// [`OperatorError::BadValidity`] unless 0 < q < 1.
@@ -186,6 +186,28 @@ mod tests {
     }
 
     proptest! {
+        /// Definition 2 in closed form: q · x = ((1 + α e^(-q)) x, (1 + α e^(-q)) y,
+        /// (1 + α e^(-q)) θ), one factor on all three coordinates (θ wrapped to [-π, π)).
+        #[test]
+        fn definition_2_scales_x_y_and_theta_by_one_factor(
+            alpha in -0.999f32..0.999, q in 0.001f32..0.999,
+            x in -500f32..500.0, y in -500f32..500.0, t in -1.5f32..1.5,
+        ) {
+            let k = 1.0 + f64::from(alpha) * (-f64::from(q)).exp();
+            let factor = Operator::new_checked(alpha).unwrap().factor(q).unwrap();
+            // f32 rounding of 1 + α e^(-q): a few units in the last place of 1.
+            prop_assert!((f64::from(factor.value()) - k).abs() <= 1e-6);
+            let bar = factor.apply(Pose::new(x, y, t));
+            let close = |got: f32, v: f32| {
+                (f64::from(got) - k * f64::from(v)).abs() <= 2e-6 * (1.0 + f64::from(v).abs())
+            };
+            prop_assert!(close(bar.x, x) && close(bar.y, y), "{:?} k={}", bar, k);
+            // |θ| < 1.5 and k < 2: kθ stays inside [-π, π), no wrap.
+            prop_assert!(close(bar.theta, t), "{:?} k={}", bar, k);
+            let p = factor.apply_point(Vec2::new(x, y));
+            prop_assert!(close(p.x, x) && close(p.y, y));
+        }
+
         #[test]
         fn factor_in_0_2_and_inverse_round_trips(
             alpha in -0.999f32..0.999, q in 0.001f32..0.999,

@@ -66,7 +66,7 @@ pub struct SensorNoise {
     /// Each sighting's variance is widened by `(1 - ρ) + ρ n`, n the count of recent sightings
     /// of this target (the same count as [`FilterConfig::teammate_error_time_s`]'s): k sightings
     /// in quick succession then carry the information of one shared error plus k independent
-    /// ones, not k independent ones (eqs. 3 and 4 assume independent sightings).
+    /// ones, not k independent ones (eq. 3 and eq. 4 assume independent sightings).
     pub correlation_time_s: f32,
     /// ρ: the share of the variance that repeats, in [0, 1].
     pub correlated_share: f32,

@@ -1,5 +1,6 @@
-//! Collaborative navigation (Section 2.2): a compact particle filter (eqs. 1-3), teammates as
-//! moving landmarks (eq. 4), measurement models, and landmark-recognition validity q(t).
+//! Collaborative navigation (Section 2.2): a compact particle filter (eq. 1, eq. 2, eq. 3),
+//! teammates as moving landmarks (eq. 4), measurement models, and landmark-recognition validity
+//! q(t).
 //!
 //! One [`ParticleFilter`] per robot, `N` particles in static storage (64 to 512, checked at
 //! compile time; 24 bytes each). Per control step the Controller calls:

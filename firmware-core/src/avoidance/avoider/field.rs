@@ -1,5 +1,5 @@
 //! Rules 5 and 6: the blended field of the engaged obstacles, each obstacle's through the one
-//! implementation of eqs. 5-9 ([`LimitCycle`]).
+//! implementation of eq. 5 and eq. 8 ([`LimitCycle`]).
 
 use super::{Avoider, Work};
 use crate::avoidance::Steer;

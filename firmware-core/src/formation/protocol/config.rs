@@ -198,7 +198,8 @@ impl ProtocolConfig {
         self
     }
 
-    /// Checks every field.
+    /// Checks every field; ε must be in (0, 2), the gains for which Theorem 1 proves convergence
+    /// (proof in the module doc of [`crate::formation::math`]).
     ///
     /// # Errors
     /// The first [`ConfigError`] found.

@@ -48,6 +48,9 @@ impl Protocol {
         Factor::from_wire(alpha_code(self.cfg.alpha), validity_code(obs.validity))
     }
 
+    /// A teammate's pose broadcast: eq. 10 on this robot (eq. 12 and eq. 14 for later
+    /// broadcasters), x̄_i ← x̄_i + εw((x̄_r - f_r) - (x̄_i - f_i)), with the rules of the module
+    /// doc (one broadcast a period, Definition 4; bounded moves; the uncertainty weight w).
     pub(super) fn handle_pose(
         &mut self,
         now: Instant,

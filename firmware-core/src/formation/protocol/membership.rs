@@ -14,8 +14,9 @@ impl Protocol {
         }
     }
 
-    /// Whose slot `slot` is: the j-th live robot with a place (ascending id), j = slot mod
-    /// period_slots; `None` for an idle slot or without a formation.
+    /// Whose slot `slot` is, the broadcaster r(t) of eq. 17: the j-th live robot with a place
+    /// (ascending id), j = slot mod period_slots (slot s is the paper's t = s + 1); `None` for an
+    /// idle slot or without a formation.
     pub fn owner_of(&self, slot: u32) -> Option<RobotId> {
         self.active.as_ref()?;
         let j = (slot % self.cfg.period_slots as u32) as usize;

@@ -1,4 +1,5 @@
-//! The round-robin protocol (eqs. 10-17) as a sans-IO state machine: one [`Protocol`] per robot,
+//! The round-robin protocol (eq. 10 on receipt, the schedule r(t) of eq. 17) as a sans-IO state
+//! machine: one [`Protocol`] per robot,
 //! told the time, its own estimate and what it received, answering what to do and what to send.
 //! See the [module doc](crate::formation) for timing, travel, failures and switching.
 

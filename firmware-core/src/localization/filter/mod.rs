@@ -1,4 +1,5 @@
-//! The particle filter (eqs. 1 to 4 of the paper): static storage, f32, a seeded PRNG of its own.
+//! The particle filter (eq. 1, eq. 2, eq. 3 and eq. 4 of the paper): static storage, f32, a
+//! seeded PRNG of its own.
 
 mod errors;
 mod odometry;
@@ -247,7 +248,8 @@ impl<const N: usize> ParticleFilter<N> {
         Ok(())
     }
 
-    /// Unknown start (global localization): particles uniform in the bounds, headings uniform.
+    /// Unknown start (global localization; eq. 1 with a uniform belief): particles uniform in
+    /// the bounds, headings uniform.
     pub fn init_uniform(&mut self) {
         let w = 1.0 / N as f32;
         for i in 0..N {
