@@ -388,3 +388,97 @@ fn travel_stays_within_the_analytic_bound() {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// Eqs. 18-20: with Z_t = X_t - f (eq. 18), Z_t = Π (I + εL_r(i)) Z_0 (eq. 19), so
+    /// X_t - f = A_t (X_0 - f) (eq. 20). `math::apply_product_form` applied to Z_0 with the
+    /// product of any schedule of broadcasters is the slot-by-slot iteration of eq. 16.
+    #[test]
+    fn eqs_18_to_20_the_product_applied_to_z0_is_the_iteration(
+        n in 2usize..12, eps in 0.01f64..1.99, seed in any::<u64>(),
+        schedule in proptest::collection::vec(0usize..12, 1..40),
+    ) {
+        let mut rng = Rng::new(seed);
+        let f = formation_f64(Shape::Circle, n, 1.0);
+        let x0 = random_team(&mut rng, n, 10.0);
+        let schedule: Vec<usize> = schedule.into_iter().map(|r| r % n).collect();
+        let mut x = x0.clone();
+        for &r in &schedule {
+            math::slot(&mut x, &f, r, eps).unwrap();
+        }
+        let mut z: Vec<V> = x0.iter().zip(&f).map(|(a, b)| a - b).collect();
+        let mut v = vec![0.0; n];
+        let a = math::product_form(eps, schedule.iter().copied(), &mut v);
+        math::apply_product_form(a, &v, &mut z).unwrap();
+        let scale = 1.0 + math::disagreement(&x0, &f);
+        for i in 0..n {
+            let want = x[i] - f[i];
+            prop_assert!((z[i] - want).norm() <= 1e-9 * scale, "i={}: {:?} vs {:?}", i, z[i], want);
+        }
+        prop_assert_eq!(
+            math::apply_product_form(a, &v[1..], &mut z),
+            Err(math::MathError::LengthMismatch)
+        );
+    }
+
+    /// Definition 3: the team is in formation f exactly when X - 1 ⊗ c = f for some c, that is
+    /// when the formation error D vanishes; anywhere the formation is placed, D = 0, and moving
+    /// one robot off its place by d makes D = |d|.
+    #[test]
+    fn definition_3_in_formation_exactly_when_the_error_vanishes(
+        n in 2usize..16, cx in -50.0f64..50.0, cy in -50.0f64..50.0,
+        shape in prop::sample::select(Shape::NAMED.to_vec()),
+        who in 0usize..16, dx in -3.0f64..3.0, dy in -3.0f64..3.0,
+    ) {
+        let f = formation_f64(shape, n, 1.0);
+        // The formation's places are distinct (f_i ≠ f_j).
+        for i in 0..n {
+            for j in i + 1..n {
+                prop_assert!((f[i] - f[j]).norm() > 1e-6, "{:?}: f_{} = f_{}", shape, i, j);
+            }
+        }
+        let c = V::new(cx, cy);
+        let mut x: Vec<V> = f.iter().map(|fi| fi + c).collect();
+        prop_assert!(math::disagreement(&x, &f) < 1e-9);
+        prop_assert!((math::centre(&x, &f) - c).norm() < 1e-9);
+        let d = V::new(dx, dy);
+        x[who % n] += d;
+        prop_assert!((math::disagreement(&x, &f) - d.norm()).abs() < 1e-9);
+    }
+
+    /// Definition 4: one period is every robot adjusting once, broadcasters r(1), ..., r(N) of
+    /// eq. 17 in turn: `math::period` is those N slots, and its product form is
+    /// A_N = (1 - ε)^N I + 1 v_Nᵀ.
+    #[test]
+    fn definition_4_a_period_is_each_robot_broadcasting_once_in_turn(
+        n in 1usize..12, eps in 0.01f64..1.99, seed in any::<u64>(), periods in 1u64..4,
+    ) {
+        let mut rng = Rng::new(seed);
+        let f = formation_f64(Shape::Grid, n, 1.5);
+        let x0 = random_team(&mut rng, n, 10.0);
+        let (mut by_period, mut by_slot) = (x0.clone(), x0.clone());
+        for _ in 0..periods {
+            math::period(&mut by_period, &f, eps).unwrap();
+        }
+        let slots = periods * n as u64;
+        for t in 1..=slots {
+            math::slot(&mut by_slot, &f, math::broadcaster(t, n), eps).unwrap();
+        }
+        let mut z: Vec<V> = x0.iter().zip(&f).map(|(a, b)| a - b).collect();
+        let mut v = vec![0.0; n];
+        let a = math::product_form(eps, (0..periods).flat_map(|_| 0..n), &mut v);
+        prop_assert!((a - (1.0 - eps).powi(slots as i32)).abs() < 1e-12);
+        math::apply_product_form(a, &v, &mut z).unwrap();
+        for i in 0..n {
+            prop_assert!((by_period[i] - by_slot[i]).norm() < 1e-12, "i={}", i);
+            let err = (by_period[i] - f[i] - z[i]).norm();
+            prop_assert!(err < 1e-9 * (1.0 + z[i].norm()), "i={}: {}", i, err);
+        }
+        prop_assert_eq!(
+            math::period(&mut by_period, &f[1..], eps),
+            Err(math::MathError::LengthMismatch)
+        );
+    }
+}

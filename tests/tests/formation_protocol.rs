@@ -342,3 +342,109 @@ mod robustness {
         }
     }
 }
+
+/// Eq. 10 (and eqs. 12 and 14, the same step for later broadcasters) on the firmware itself:
+/// each pose broadcast a robot applies moves its target to
+/// x̄_i + ε((x̄_r - f_r) - (x̄_i - f_i)), with x̄ = k x through each robot's wire-quantised factor
+/// (Definition 2) and f its place. And eq. 17: slot s belongs to robot s mod N, which alone
+/// broadcasts its pose then and holds still. All robots here report the same uncertainty, so the
+/// uncertainty weight of `feedback` is 1: the paper's gain.
+#[test]
+fn eq_10_each_broadcast_moves_the_receiver_by_the_feedback_step_and_eq_17_picks_the_sender() {
+    use firmware_core::formation::{Factor, Rotation};
+    use firmware_core::geometry::Vec2;
+    use protocol::{Frame, Message};
+    use std::cell::RefCell;
+    use std::rc::Rc;
+
+    for (n, eps, seed, shape) in [
+        (3u8, 0.5f32, 11u64, Shape::Line),
+        (5, 0.2, 12, Shape::Circle),
+        (8, 1.3, 13, Shape::Rectangle),
+        (6, 1.0, 14, Shape::Diamond),
+    ] {
+        let (mut sim, _) = team(n, eps, 0.0, seed, shape);
+        let heard: Rc<RefCell<Vec<Frame>>> = Rc::default();
+        let record = heard.clone();
+        sim.tamper = Some(Box::new(move |_, _, frames: &mut Vec<Frame>| {
+            record.borrow_mut().extend(frames.iter().cloned());
+        }));
+        let mut factors: Vec<Option<Factor>> = vec![None; n as usize];
+        let (mut checked, mut owners_checked) = (0u32, 0u32);
+        // Each robot knows the others live once it has heard them: after the first period the
+        // schedules agree (slots are 10 steps of 50 ms).
+        let settled_after = 20 * n as usize;
+        for step in 0..(60 * n as usize) {
+            let settled = step >= settled_after;
+            // Frames sent in this step are heard in the next.
+            let air: Vec<Frame> = heard.borrow_mut().drain(..).collect();
+            let poses_before: Vec<Pose> = sim.bots.iter().map(|b| b.pose).collect();
+            let updates_before: Vec<u32> = sim
+                .bots
+                .iter()
+                .map(|b| b.protocol.stats().updates)
+                .collect();
+            sim.step();
+            let sent: Vec<Frame> = heard.borrow().clone();
+            for frame in &sent {
+                if let Message::Pose(p) = &frame.message {
+                    // Eq. 17: the pose of slot s is robot s mod N's.
+                    assert!(
+                        !settled || frame.sender == RobotId((frame.stamp.slot.0 % n as u32) as u8),
+                        "n={n}: a pose outside its owner's slot: {frame:?}"
+                    );
+                    factors[frame.sender.index()] = Some(Factor::from_wire(p.alpha, p.validity));
+                }
+            }
+            for (i, b) in sim.bots.iter().enumerate() {
+                let out = b.last.as_ref().unwrap();
+                if let (true, Some(owner)) = (settled, out.owner) {
+                    assert_eq!(owner, RobotId((out.slot.0 % n as u32) as u8), "eq. 17");
+                    assert_eq!(
+                        out.hold_still,
+                        owner == b.protocol.id(),
+                        "the owner holds still"
+                    );
+                    owners_checked += 1;
+                }
+                let poses: Vec<_> = air
+                    .iter()
+                    .filter_map(|f| match &f.message {
+                        Message::Pose(p) if f.sender.index() != i => Some((f.sender, p)),
+                        _ => None,
+                    })
+                    .collect();
+                let (Some(k_i), [(sender, p)]) = (factors[i], poses.as_slice()) else {
+                    continue;
+                };
+                if b.protocol.stats().updates != updates_before[i] + 1 {
+                    continue;
+                }
+                let (formation, heading) = b.protocol.formation().unwrap();
+                let rot = Rotation::new(heading);
+                let place = |id: RobotId| {
+                    let at = b.protocol.place_of(id).unwrap();
+                    formation.world_offset(at, &rot).unwrap()
+                };
+                let x_bar_r =
+                    Factor::from_wire(p.alpha, p.validity).apply_point(Vec2::new(p.x.m(), p.y.m()));
+                let x_bar_i = k_i.apply_point(poses_before[i].position());
+                let want = x_bar_i
+                    + ((x_bar_r - place(*sender)) - (x_bar_i - place(b.protocol.id()))) * eps;
+                let got = b.protocol.target_bar().unwrap();
+                assert!(
+                    (got - want).norm() <= 1e-4 * (1.0 + want.norm()),
+                    "n={n} eps={eps} robot {i} from {sender:?}: {got:?} vs {want:?}"
+                );
+                checked += 1;
+            }
+        }
+        // 6N slots; in every slot after the first period, each robot but the sender applied one.
+        let n32 = n as u32;
+        assert!(
+            checked >= 5 * n32 * (n32 - 1),
+            "n={n}: only {checked} updates checked"
+        );
+        assert!(owners_checked > 0);
+    }
+}

@@ -773,3 +773,150 @@ fn a_kidnapping_does_not_corrupt_the_odometry_factors() {
         );
     }
 }
+
+/// The heading of `theta` relative to `mean`, wrapped to (-π, π].
+fn heading_offset(theta: f32, mean: f32) -> f64 {
+    let d = (theta - mean) as f64;
+    d.sin().atan2(d.cos())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Eq. 1, a known start: Bel_0 is N particles of equal weight 1/N drawn from the Gaussian
+    /// around the pose; their sample moments are the stated mean and spread.
+    #[test]
+    fn eq_1_a_known_start_is_the_stated_gaussian(
+        x in -4.0f32..4.0, y in -4.0f32..4.0, theta in -3.1f32..3.1,
+        sigma_xy in 0.01f32..1.0, sigma_theta in 0.01f32..0.4, seed in any::<u64>(),
+    ) {
+        const N: usize = 512;
+        const FILTERS: u64 = 8;
+        let (mut n, mut s, mut ss, mut sh, mut shh) = (0.0f64, [0.0f64; 2], [0.0f64; 2], 0.0, 0.0);
+        for k in 0..FILTERS {
+            let mut f = ParticleFilter::<N>::new_checked(config(), seed.wrapping_add(k)).unwrap();
+            f.init_pose(Pose::new(x, y, theta), sigma_xy, sigma_theta).unwrap();
+            for (p, w) in f.particles() {
+                prop_assert_eq!(w, 1.0 / N as f32, "Bel_0 weighs every particle alike");
+                for (i, e) in [(p.x - x) as f64, (p.y - y) as f64].into_iter().enumerate() {
+                    s[i] += e;
+                    ss[i] += e * e;
+                }
+                let h = heading_offset(p.theta, theta);
+                sh += h;
+                shh += h * h;
+                n += 1.0;
+            }
+        }
+        // Sample mean within 5 standard errors; sample variance within 5 of its standard
+        // errors (√(2/n) relative, for a Gaussian).
+        let check = |name: &str, s: f64, ss: f64, sigma: f32| -> Result<(), TestCaseError> {
+            let sigma = sigma as f64;
+            let mean = s / n;
+            let var = ss / n - mean * mean;
+            prop_assert!(
+                mean.abs() < 5.0 * sigma / n.sqrt(),
+                "{}: mean {} σ {}", name, mean, sigma
+            );
+            prop_assert!((var / (sigma * sigma) - 1.0).abs() < 5.0 * (2.0 / n).sqrt(),
+                "{}: variance {} vs {}", name, var, sigma * sigma);
+            Ok(())
+        };
+        check("x", s[0], ss[0], sigma_xy)?;
+        check("y", s[1], ss[1], sigma_xy)?;
+        check("heading", sh, shh, sigma_theta)?;
+    }
+
+    /// Eq. 1, an unknown start: Bel_0 is uniform over the bounds and over the heading: equal
+    /// weights, every particle inside, and the uniform distribution's moments.
+    #[test]
+    fn eq_1_an_unknown_start_is_uniform_in_the_bounds(
+        x0 in -5.0f32..0.0, y0 in -5.0f32..0.0, w in 0.5f32..8.0, h in 0.5f32..8.0,
+        seed in any::<u64>(),
+    ) {
+        const N: usize = 512;
+        let cfg = FilterConfig { bounds: Bounds::new(x0, y0, x0 + w, y0 + h), ..config() };
+        let mut f = ParticleFilter::<N>::new_checked(cfg, seed).unwrap();
+        f.init_uniform();
+        let (mut sx, mut sxx, mut sy, mut syy, mut c, mut s) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for (p, weight) in f.particles() {
+            prop_assert_eq!(weight, 1.0 / N as f32);
+            prop_assert!(p.x >= x0 && p.x <= x0 + w && p.y >= y0 && p.y <= y0 + h, "{:?}", p);
+            // Moments of the unit uniform u = (x - x0)/w: mean ½, variance 1/12.
+            let (u, v) = (((p.x - x0) / w) as f64, ((p.y - y0) / h) as f64);
+            sx += u;
+            sxx += u * u;
+            sy += v;
+            syy += v * v;
+            c += (p.theta as f64).cos();
+            s += (p.theta as f64).sin();
+        }
+        let n = N as f64;
+        for (name, s1, s2) in [("x", sx, sxx), ("y", sy, syy)] {
+            let mean = s1 / n;
+            let var = s2 / n - mean * mean;
+            // σ of the mean: √(1/12/n); of the variance: √(1/180/n) (fourth moment of U(0,1)).
+            let (sd_mean, sd_var) = ((1.0 / 12.0 / n).sqrt(), (1.0 / 180.0 / n).sqrt());
+            prop_assert!((mean - 0.5).abs() < 5.0 * sd_mean, "{} mean {}", name, mean);
+            prop_assert!((var - 1.0 / 12.0).abs() < 5.0 * sd_var, "{} var {}", name, var);
+        }
+        // Uniform headings: the mean resultant length is O(1/√n).
+        let r = (c * c + s * s).sqrt() / n;
+        prop_assert!(r < 4.0 / n.sqrt(), "headings not uniform: resultant {}", r);
+    }
+
+    /// Eq. 3, Bel(l) ← β P(s|l) Bel(l): the update multiplies each particle's weight by a
+    /// likelihood P(s|l) that depends on that particle alone and renormalises (β). With a
+    /// range-only sighting of an exactly known landmark, P(s|l) = β⁻¹ w'/w (β⁻¹ is the
+    /// reported mean likelihood) must lie in [floor, 1] and fall as the particle's range
+    /// residual | |m - l| - r | grows, whatever the prior weights were.
+    #[test]
+    fn eq_3_the_update_multiplies_each_weight_by_its_likelihood(
+        px in -2.0f32..2.0, py in -2.0f32..2.0, spread in 0.1f32..1.0, seed in any::<u64>(),
+        prior_range in 2.0f32..6.0, range in 2.0f32..6.0,
+    ) {
+        let map = map();
+        // Range-scale learning off: the sighting's range is used as read.
+        let cfg = FilterConfig { range_scale_rate: 0.0, ..config() };
+        let mut f = ParticleFilter::<256>::new_checked(cfg, seed).unwrap();
+        f.init_pose(Pose::new(px, py, 0.0), spread, 0.1).unwrap();
+        let range_only = |id: u8, r: f32| Sighting {
+            target: SightingTarget::Landmark(id),
+            kind: MarkerKind::Landmark,
+            range_m: r,
+            bearing_rad: None,
+        };
+        // A first sighting makes the prior weights unequal.
+        f.update_landmark(&range_only(4, prior_range), &map, Instant::ZERO).unwrap();
+        let prior: Vec<(Pose, f32)> = f.particles().collect();
+        let report = f
+            .update_landmark(&range_only(5, range), &map, Instant::from_millis(10))
+            .unwrap();
+        let posterior: Vec<(Pose, f32)> = f.particles().collect();
+        let sum: f32 = posterior.iter().map(|(_, w)| w).sum();
+        prop_assert!((sum - 1.0).abs() < 1e-4, "β normalises: {}", sum);
+        let m = map.get(5).unwrap().position;
+        let mut by_residual: Vec<(f32, f32)> = prior
+            .iter()
+            .zip(&posterior)
+            .map(|((p, w0), (q, w1))| {
+                assert_eq!(p, q, "the measurement update does not move particles");
+                let residual = ((m - p.position()).norm() - range).abs();
+                (residual, report.likelihood * w1 / w0)
+            })
+            .collect();
+        by_residual.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let floor = cfg.likelihood_floor;
+        for pair in by_residual.windows(2) {
+            let ((r0, l0), (r1, l1)) = (pair[0], pair[1]);
+            prop_assert!(l1 <= l0 * (1.0 + 1e-3) + 1e-7,
+                "P(s|l) rose with the residual: {} at {} -> {} at {}", l0, r0, l1, r1);
+        }
+        for &(r, l) in &by_residual {
+            prop_assert!(
+                l >= floor * (1.0 - 1e-3) && l <= 1.0 + 1e-3,
+                "P(s|l) = {} at residual {}", l, r
+            );
+        }
+    }
+}
