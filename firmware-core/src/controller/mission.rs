@@ -14,14 +14,18 @@
 //!   direction of travel. A robot that is through and knows every live teammate to be through
 //!   (their heartbeats) broadcasts [`EventKind::PassageCleared`] once; the leader, on hearing it
 //!   (or finding it so itself), restores the formation.
+//!
+//! The mission owns the team's events ([`EventKind`]: halt, resume, goal reached, the passage
+//! events) and the route-speed share; it reads the [`Protocol`] but never changes it. What it
+//! decides is a [`MissionOutput`] that the Controller applies, so the formation state changes in
+//! one place.
 
 use super::config::ControllerConfig;
 use crate::avoidance::perception::{BeamMask, detect_narrow_passage_masked};
 use crate::config::MAX_ROBOTS;
-use crate::formation::{Formation, Protocol, Route};
+use crate::formation::{Protocol, Route};
 use crate::geometry::{Pose, Vec2, norm};
 use crate::sensors::RangeScan;
-use crate::time::Instant;
 use protocol::{Coord, EventKind, Frame, Length, Message, RobotId, Role, Shape};
 
 /// Scans in a row that must show the same narrow passage before the team is told.
@@ -30,6 +34,19 @@ const CONFIRM_SCANS: u8 = 3;
 const CONFIRM_RADIUS_M: f32 = 0.5;
 /// The laser must face within this of the direction of travel, radians (its field covers the way).
 const FACING_RAD: f32 = 0.6;
+
+/// What a step of the mission reads.
+#[derive(Debug, Clone, Copy)]
+pub struct MissionInput<'a> {
+    /// This robot's pose estimate.
+    pub estimate: Pose,
+    /// The frames received this step.
+    pub inbox: &'a [Frame],
+    /// A fresh scan, with the beams that its teammate mask hides.
+    pub scan: Option<(&'a RangeScan, &'a BeamMask)>,
+    /// The live teammates.
+    pub live: &'a [LiveTeammate],
+}
 
 /// What a step of the mission asks for.
 #[derive(Debug, Clone, Default)]
@@ -40,7 +57,44 @@ pub struct MissionOutput {
     pub passage_ahead: bool,
     /// This robot reported the passage cleared.
     pub passage_cleared: bool,
+    /// Formation commands to issue, in order; when one fails, the rest are dropped and
+    /// [`Mission::command_failed`] told.
+    pub commands: heapless::Vec<FormationRequest, 2>,
+    /// A teammate's halt (`true`) or resume (`false`), the last heard this step.
+    pub halt: Option<bool>,
+    /// A teammate reported the goal reached: the route ends.
+    pub goal_reached: bool,
+    /// This robot's share of the route speed, m/s (an independent robot on a route).
+    pub route_speed: Option<f32>,
 }
+
+/// A formation command the mission asks for: `Formation::new(shape, members, scale)` at
+/// `heading`, with the protocol's ε.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FormationRequest {
+    /// The shape.
+    pub shape: Shape,
+    /// Its members.
+    pub members: u8,
+    /// Its scale, metres.
+    pub scale: f32,
+    /// Its heading, radians.
+    pub heading: f32,
+    /// What the mission remembered in asking, undone if the command fails.
+    then: Remembered,
+}
+
+/// The mission's memory that a command changed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Remembered {
+    /// The formation to restore after the passage.
+    Restore,
+    /// The restore done: the formation to restore forgotten (kept in `Mission::undo`).
+    Restored,
+}
+
+/// The formation to restore: shape, scale, heading, members.
+type Restore = (Shape, f32, f32, usize);
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Passage {
@@ -57,9 +111,13 @@ pub type LiveTeammate = (RobotId, Vec2, Role);
 #[derive(Debug, Clone)]
 pub struct Mission {
     route: Option<Route>,
+    /// The route's speed, m/s (0 without a route).
+    route_speed: f32,
     passage: Option<Passage>,
     /// The leader's memory of the formation to restore: shape, scale, heading, members.
-    restore: Option<(Shape, f32, f32, usize)>,
+    restore: Option<Restore>,
+    /// What `restore` held before a restore was asked for, for [`Mission::command_failed`].
+    undo: Option<Restore>,
     /// The last passage cleared: detections near it are the same passage seen again.
     last_cleared: Option<Vec2>,
     /// A passage being confirmed, and in how many scans in a row it was seen.
@@ -78,17 +136,43 @@ impl Mission {
     pub const fn new() -> Self {
         Self {
             route: None,
+            route_speed: 0.0,
             passage: None,
             restore: None,
+            undo: None,
             last_cleared: None,
             candidate: None,
             sightings: 0,
         }
     }
 
-    /// The route the team travels (for the direction of travel).
-    pub fn set_route(&mut self, route: Route) {
+    /// The route the team travels (for the direction of travel) and its speed, m/s.
+    pub fn set_route(&mut self, route: Route, speed: f32) {
         self.route = Some(route);
+        self.route_speed = speed;
+    }
+
+    /// A command of [`MissionOutput::commands`] failed: what the mission remembered in asking
+    /// for it is undone.
+    pub fn command_failed(&mut self, request: &FormationRequest) {
+        self.restore = match request.then {
+            Remembered::Restore => None,
+            Remembered::Restored => self.undo,
+        };
+    }
+
+    /// The route speed this robot carries: an independent robot on a route moves the team's
+    /// centre alone with the other independent robots (updates toward each broadcaster cancel
+    /// over a period), so each carries members / independents of the route speed, and the team
+    /// travels at the route speed.
+    fn route_share(&self, role: Role, live: &[LiveTeammate]) -> Option<f32> {
+        if role != Role::Independent || self.route_speed <= 0.0 {
+            return None;
+        }
+        let independents = 1 + live.iter().filter(|t| t.2 == Role::Independent).count();
+        let members = 1 + live.len();
+        let share = (members as f32 / independents as f32).min(4.0);
+        Some(self.route_speed * share)
     }
 
     /// Whether a passage is being passed.
@@ -147,20 +231,21 @@ impl Mission {
     }
 
     /// One step: reads the team's events, the scan (with the beams its mask hides read as
-    /// "nothing there"), and the teammates' positions; may issue formation commands through
-    /// `protocol` and asks for events to send.
-    #[allow(clippy::too_many_arguments)]
+    /// "nothing there"), and the teammates' positions; asks, in `out`, for formation commands,
+    /// events to send and what the team's events mean for the protocol.
     pub fn step(
         &mut self,
-        now: Instant,
-        estimate: Pose,
-        inbox: &[Frame],
-        scan: Option<(&RangeScan, &BeamMask)>,
+        input: &MissionInput<'_>,
         config: &ControllerConfig,
-        protocol: &mut Protocol,
-        live: &[LiveTeammate],
+        protocol: &Protocol,
         out: &mut MissionOutput,
     ) {
+        let MissionInput {
+            estimate,
+            inbox,
+            scan,
+            live,
+        } = *input;
         let me = protocol.id();
         // A robot without an id speaks for no one: teammates drop everything but a slot claim
         // from `RobotId::UNASSIGNED`. It reports no passage and clears none.
@@ -170,6 +255,7 @@ impl Mission {
         let position = estimate.position();
         let direction = self.direction(position, protocol);
         let mut cleared_heard = false;
+        out.route_speed = self.route_share(role, live);
 
         for frame in inbox {
             if let Message::Event(kind) = &frame.message {
@@ -178,7 +264,11 @@ impl Mission {
                         self.note_passage(Vec2::new(x.m(), y.m()), direction);
                     }
                     EventKind::PassageCleared => cleared_heard = true,
-                    _ => {}
+                    EventKind::Halt => out.halt = Some(true),
+                    EventKind::Resume => out.halt = Some(false),
+                    EventKind::GoalReached => out.goal_reached = true,
+                    // Obstacles come to each robot through its own senses.
+                    EventKind::ObstacleAhead { .. } => {}
                 }
             }
         }
@@ -244,10 +334,14 @@ impl Mission {
                 formation.len(),
             );
             let heading_through = crate::fastmath::atan2(passage.direction.y, passage.direction.x);
-            let eps = protocol.epsilon();
-            if let Ok(file) = Formation::new(policy.shape, restore.3, policy.scale_m)
-                && protocol.command(now, &file, heading_through, eps).is_ok()
-            {
+            let request = FormationRequest {
+                shape: policy.shape,
+                members: restore.3 as u8,
+                scale: policy.scale_m,
+                heading: heading_through,
+                then: Remembered::Restore,
+            };
+            if out.commands.push(request).is_ok() {
                 self.restore = Some(restore);
             }
         }
@@ -266,14 +360,103 @@ impl Mission {
             if let Some(p) = self.passage.take() {
                 self.last_cleared = Some(p.centre);
             }
-            if let (true, Some((shape, scale, heading, members))) = (leader, self.restore)
-                && let Ok(f) = Formation::new(shape, members, scale)
-                && protocol
-                    .command(now, &f, heading, protocol.epsilon())
-                    .is_ok()
-            {
-                self.restore = None;
+            if let (true, Some(restore)) = (leader, self.restore) {
+                let (shape, scale, heading, members) = restore;
+                let request = FormationRequest {
+                    shape,
+                    members: members as u8,
+                    scale,
+                    heading,
+                    then: Remembered::Restored,
+                };
+                if out.commands.push(request).is_ok() {
+                    self.undo = self.restore.take();
+                }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::formation::ProtocolConfig;
+    use protocol::{Body, Slot, Stamp, TeamKey};
+
+    fn event(sender: u8, index: u8, kind: EventKind) -> Frame {
+        Frame {
+            sender: RobotId(sender),
+            stamp: Stamp {
+                slot: Slot(1),
+                index,
+            },
+            message: Message::Event(kind),
+        }
+    }
+
+    fn step(mission: &mut Mission, inbox: &[Frame], role: Role) -> MissionOutput {
+        let config = ControllerConfig::new(RobotId(0), role, Body::Wheeled, TeamKey([7; 16]));
+        let protocol = Protocol::new(ProtocolConfig::new(RobotId(0), role, Body::Wheeled)).unwrap();
+        let live = [(RobotId(1), Vec2::new(1.0, 0.0), Role::Dependent)];
+        let input = MissionInput {
+            estimate: Pose::default(),
+            inbox,
+            scan: None,
+            live: &live,
+        };
+        let mut out = MissionOutput::default();
+        mission.step(&input, &config, &protocol, &mut out);
+        out
+    }
+
+    #[test]
+    fn the_team_events_are_the_missions_and_the_last_halt_or_resume_holds() {
+        let mut m = Mission::new();
+        let halt_then_resume = [event(1, 0, EventKind::Halt), event(1, 1, EventKind::Resume)];
+        let out = step(&mut m, &halt_then_resume, Role::Dependent);
+        assert_eq!((out.halt, out.goal_reached), (Some(false), false));
+        let out = step(&mut m, &[event(1, 0, EventKind::Halt)], Role::Dependent);
+        assert_eq!(out.halt, Some(true));
+        let out = step(
+            &mut m,
+            &[event(1, 0, EventKind::GoalReached)],
+            Role::Dependent,
+        );
+        assert_eq!((out.halt, out.goal_reached), (None, true));
+    }
+
+    #[test]
+    fn an_independent_robot_carries_members_over_independents_of_the_route_speed() {
+        let mut m = Mission::new();
+        assert_eq!(step(&mut m, &[], Role::Independent).route_speed, None);
+        m.set_route(
+            Route::new(&[Vec2::zeros(), Vec2::new(5.0, 0.0)]).unwrap(),
+            0.3,
+        );
+        // Two members, one of them independent: it carries twice the speed.
+        let share = step(&mut m, &[], Role::Independent).route_speed.unwrap();
+        assert!((share - 0.6).abs() < 1e-6, "{share}");
+        assert_eq!(step(&mut m, &[], Role::Dependent).route_speed, None);
+    }
+
+    #[test]
+    fn a_failed_command_undoes_what_the_mission_remembered() {
+        let mut m = Mission::new();
+        let restore = (Shape::Diamond, 1.0, 0.0, 4);
+        let request = FormationRequest {
+            shape: Shape::Diamond,
+            members: 4,
+            scale: 1.0,
+            heading: 0.0,
+            then: Remembered::Restored,
+        };
+        m.undo = Some(restore);
+        m.command_failed(&request);
+        assert_eq!(m.restore, Some(restore));
+        m.command_failed(&FormationRequest {
+            then: Remembered::Restore,
+            ..request
+        });
+        assert_eq!(m.restore, None);
     }
 }

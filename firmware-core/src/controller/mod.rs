@@ -106,7 +106,6 @@ pub struct Controller<const N: usize> {
     sightings_since_start: u32,
     /// Where the marker of the last sighting used is (see `lost`).
     last_seen: Option<Vec2>,
-    route_speed: f32,
     /// The beams of the step's scan that are teammates (see `perceive_scan`).
     scan_mask: BeamMask,
     stats: ControllerStats,
@@ -202,7 +201,6 @@ impl<const N: usize> Controller<N> {
             lost = false;
             sightings_since_start = 0;
             last_seen = None;
-            route_speed = 0.0;
             scan_mask = BeamMask::NONE;
             stats = ControllerStats::default();
             tracker = Tracker::new();
@@ -312,8 +310,7 @@ impl<const N: usize> Controller<N> {
     /// No, too many or non-finite waypoints.
     pub fn start_route(&mut self, waypoints: &[Vec2], speed: f32) -> Result<(), ConfigError> {
         let route = Route::new(waypoints).map_err(|_| ConfigError::Field("route"))?;
-        self.mission.set_route(route.clone());
-        self.route_speed = speed;
+        self.mission.set_route(route.clone(), speed);
         if self.config.protocol.role == Role::Independent {
             self.protocol.start_route(route, speed);
         }
@@ -371,26 +368,15 @@ impl<const N: usize> Controller<N> {
             }
             None => None,
         };
-        if self.config.protocol.role == Role::Independent && self.route_speed > 0.0 {
-            // The mean of the team's centre estimates moves only by the route steps, which the
-            // independent robots alone take (updates toward each broadcaster cancel over a
-            // period): each carries members / independents of the route speed, so the team
-            // travels at the route speed.
-            let independents = 1 + live.iter().filter(|t| t.2 == Role::Independent).count();
-            let members = 1 + live.len();
-            let share = (members as f32 / independents as f32).min(4.0);
-            self.protocol.set_route_speed(self.route_speed * share);
-        }
-        self.mission.step(
-            now,
+        let input = mission::MissionInput {
             estimate,
-            &inbox,
+            inbox: &inbox,
             scan,
-            &self.config,
-            &mut self.protocol,
-            &live,
-            &mut mission_out,
-        );
+            live: &live,
+        };
+        self.mission
+            .step(&input, &self.config, &self.protocol, &mut mission_out);
+        self.apply_mission(now, &mission_out);
         let out = self.protocol.step(now, &observation, &inbox);
         if out.id != self.link.sender() {
             self.link.set_sender(out.id);
@@ -476,6 +462,30 @@ impl<const N: usize> Controller<N> {
             } else {
                 next
             },
+        }
+    }
+
+    /// Applies what the mission asked for: the team events' effect on the protocol, this
+    /// robot's route-speed share, and the formation commands, in order, until one fails.
+    fn apply_mission(&mut self, now: Instant, out: &mission::MissionOutput) {
+        if let Some(halted) = out.halt {
+            self.protocol.set_halted(halted);
+        }
+        if out.goal_reached {
+            self.protocol.stop_route();
+        }
+        if let Some(speed) = out.route_speed {
+            self.protocol.set_route_speed(speed);
+        }
+        for request in &out.commands {
+            let eps = self.protocol.epsilon();
+            let commanded =
+                Formation::new(request.shape, usize::from(request.members), request.scale)
+                    .is_ok_and(|f| self.protocol.command(now, &f, request.heading, eps).is_ok());
+            if !commanded {
+                self.mission.command_failed(request);
+                break;
+            }
         }
     }
 

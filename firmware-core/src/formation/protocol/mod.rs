@@ -15,9 +15,9 @@ use crate::geometry::{Pose, Vec2};
 use crate::inplace::{init_array, init_fields};
 use crate::time::{Duration, Instant};
 use protocol::{
-    Alpha, Angle, Body, Coord, EventKind, FormationCommand, FormationOffsets, Frame, Gain,
-    Heartbeat, Length, Message, OFFSETS_PER_MESSAGE, Offset, Period, PoseBroadcast,
-    PoseUncertainty, Radius, RobotId, Role, Shape, Slot, SlotClaim, Speed, TopSpeed, Validity,
+    Alpha, Angle, Body, Coord, FormationCommand, FormationOffsets, Frame, Gain, Heartbeat, Length,
+    Message, OFFSETS_PER_MESSAGE, Offset, Period, PoseBroadcast, PoseUncertainty, Radius, RobotId,
+    Role, Shape, Slot, SlotClaim, Speed, TopSpeed, Validity,
 };
 
 mod clock;
@@ -323,6 +323,17 @@ impl Protocol {
         self.active.as_ref().map(|a| &a.command)
     }
 
+    /// Holds this robot still (a teammate's [`protocol::EventKind::Halt`]) or lets it go on
+    /// ([`protocol::EventKind::Resume`]).
+    pub fn set_halted(&mut self, halted: bool) {
+        self.halted = halted;
+    }
+
+    /// Whether a teammate's halt holds this robot still.
+    pub fn halted(&self) -> bool {
+        self.halted
+    }
+
     /// The feedback gain ε in force.
     pub fn epsilon(&self) -> f32 {
         self.active.as_ref().map_or(self.cfg.epsilon, |a| a.epsilon)
@@ -377,12 +388,9 @@ impl Protocol {
                 self.handle_command(c);
             }
             Message::FormationOffsets(o) => self.handle_offsets(o),
-            Message::Event(kind) => match kind {
-                EventKind::Halt => self.halted = true,
-                EventKind::Resume => self.halted = false,
-                EventKind::GoalReached => self.stop_route(),
-                _ => {}
-            },
+            // Team events are the mission's (`controller::mission`), which sets what they mean
+            // for the protocol through `set_halted` and `stop_route`.
+            Message::Event(_) => {}
             Message::SlotClaim(_) => {}
         }
         // A claimant that hears its wanted id in use backs off.
