@@ -86,11 +86,15 @@ class Image:
         self.section = prefix
 
 
+# The full image (laser perception, the corridor mission, both marker models) is for a
+# 128 KiB-flash Cortex-M4F with room left for a board's drivers: at most 96 KiB of it.
+FULL_IMAGE_FLASH = 96 * 1024
+
 IMAGES = [
     Image("mps2-an386", "mps2-an386", [],
           ["qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic",
            "-semihosting-config", "enable=on,target=native", "-icount", "shift=0", "-kernel"],
-          serial_report=False, flash_limit=64 * 1024, prefix="figures"),
+          serial_report=False, flash_limit=FULL_IMAGE_FLASH, prefix="figures"),
     # QEMU connects its first -serial to USART1, the second to USART2 (the report's).
     Image("stm32f405", "STM32F405", ["--features", "stm32f405"],
           ["qemu-system-arm", "-machine", "netduinoplus2", "-cpu", "cortex-m4", "-display",
