@@ -251,8 +251,8 @@ on_converged = true
 converged_m = 0.1
 "#;
 
-/// A custom formation first in the sequence is the one the team takes (it used to be dropped
-/// at boot: the firmware's start took a generated shape only, and the refusal went unseen).
+/// A custom formation first in the sequence is the one the team takes at boot (the firmware's
+/// start takes custom offsets as well as generated shapes, and a refusal would be an event).
 #[test]
 fn a_custom_formation_first_in_the_sequence_is_taken() {
     let scenario = Scenario::parse(CUSTOM_FIRST).unwrap();
