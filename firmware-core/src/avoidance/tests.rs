@@ -465,27 +465,27 @@ fn a_teammate_by_a_wall_is_passed_on_the_free_side() {
             velocity.x > 0.0 && velocity.y * side < 0.0,
             "wall side {side}: {velocity:?}"
         );
-        // Without the wall the teammate alone is rounded by the road rule, counter-clockwise, even
-        // where the smaller turn would be clockwise (the goal a little to the left).
-        let obs = store(&[mate]);
-        let mut av = avoider();
-        let s = av.steer(
-            Instant::ZERO,
-            Pose::new(0.0, y, 0.0),
-            Vec2::new(0.3, 0.0),
-            Vec2::new(5.0, y + 0.5),
-            &obs,
-        );
-        assert!(
-            matches!(
-                s,
-                Steer::Avoiding {
-                    rotation: Rotation::CounterClockwise,
-                    ..
-                }
-            ),
-            "{s:?}"
-        );
+        // Without the wall a teammate coming the other way is rounded by the road rule,
+        // counter-clockwise, even where the smaller turn would be clockwise (the goal a little to
+        // the left); the same teammate parked is not avoiding, and is passed by the smaller turn.
+        for (v, expected) in [
+            (Vec2::new(-0.3, 0.0), Rotation::CounterClockwise),
+            (Vec2::zeros(), Rotation::Clockwise),
+        ] {
+            let obs = store(&[teammate(1, 1.3, y, 0.25, v)]);
+            let mut av = avoider();
+            let s = av.steer(
+                Instant::ZERO,
+                Pose::new(0.0, y, 0.0),
+                Vec2::new(0.3, 0.0),
+                Vec2::new(5.0, y + 0.5),
+                &obs,
+            );
+            let Steer::Avoiding { rotation, .. } = s else {
+                panic!("{s:?}")
+            };
+            assert_eq!(rotation, expected, "teammate at {v:?}: {s:?}");
+        }
     }
 }
 

@@ -154,11 +154,13 @@ impl<const N: usize> Controller<N> {
         for _ in 0..2 {
             for o in self.obstacles.as_slice() {
                 let core = o.core_point(goal);
-                // Static obstacles get a comfort band as well: a target just outside the safety
-                // circle draws the straight path into the obstacle's cycle, and a robot carried
-                // round a wall's cycle would carry the formation with it (position feedback).
-                let comfort = match o.source() {
-                    ObstacleSource::Teammate(_) => 0.0,
+                // Static obstacles get a comfort band as well around a formation target: a target
+                // just outside the safety circle draws the straight path into the obstacle's
+                // cycle, and a robot carried round a wall's cycle would carry the formation with
+                // it (position feedback). Not round a goal of the robot's own, which it is to come
+                // as near to as its margin lets it (rule 1 shrinks the cycle to reach it).
+                let comfort = match (o.source(), self.task) {
+                    (ObstacleSource::Teammate(_), _) | (_, super::Task::Goal(_)) => 0.0,
                     _ => STATIC_COMFORT_M,
                 };
                 let contact_free =

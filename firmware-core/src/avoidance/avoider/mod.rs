@@ -23,7 +23,10 @@
 //!    either it passes it at r·(1 + h) or more, or it leads away from it by more than the angle δ
 //!    (the robot is past the tangent point). Distance along a straight line to a convex set is
 //!    convex, so once the path recedes it never comes back: leaving does not chatter back into
-//!    engaging.
+//!    engaging. Where the goal is nearer the core than r·(1 + h), the margin stops half-way from the
+//!    cycle to the goal: a path that ends at the goal passes the core no farther than the goal
+//!    does, so the full margin could never be cleared, and a robot bound for a slot between two
+//!    parked teammates would stay on one's cycle for good.
 //! 4. **Direction.** Obstacles the robot cannot pass between (the gap between their safety
 //!    circles narrower than `passage_slack`) form a cluster, which shares one sense of rotation and
 //!    is rounded as one body: no local minimum between overlapping obstacles. (Hysteresis: a robot
@@ -35,10 +38,16 @@
 //!    obstacle on its left). The chosen sense is remembered per obstacle (by map index, teammate id,
 //!    or for scan obstacles by position) and kept while it is engaged and for `sense_memory` after;
 //!    within a cluster the sense of the obstacle that governed last wins: the robot never chatters
-//!    between the two senses. The road rule overrides all this: a cluster with a teammate in it is
-//!    always rounded counter-clockwise. Teammates avoid each other at the same time; in opposite
-//!    senses their fields would carry both the same way side by side without end, in the same
-//!    sense they revolve about each other and part. Except where the cluster holds a wall (a
+//!    between the two senses. The road rule overrides all this: a cluster in which an engaged
+//!    member is a moving teammate is always rounded counter-clockwise. Teammates avoid each other
+//!    at the same time; in opposite senses their fields would carry both the same way side by side
+//!    without end, in the same sense they revolve about each other and part. A teammate moving
+//!    slower than half `min_speed` is not avoiding (rule 6 keeps an avoiding robot at `min_speed`
+//!    or more unless the barrier brakes it): it holds still, parked at its goal or waiting, and
+//!    is rounded as any static obstacle, by the side the geometry gives; so a robot bound for a
+//!    slot between parked teammates is not sent the long way round their whole row. Nor does a
+//!    moving teammate that is only in the cluster, not on the robot's way, set its sense. Except
+//!    where the cluster holds a wall (a
 //!    segment): a wall need not have a way round on both sides (a corridor's ends are out of
 //!    reach), and counter-clockwise round a wall on the robot's right runs backward along it,
 //!    without end; such a cluster (a teammate close to a wall) gets the side the geometry gives,
@@ -62,7 +71,9 @@
 //! 7. **Braking barrier.** Last, the desired velocity is scaled down (direction kept) so that the
 //!    robot closes on no obstacle's safety circle faster than it could stop before it at
 //!    `arrive_decel`: closing speed ≤ √(2·a·gap) and ≤ gap per control period, gap counted from
-//!    `brake_buffer` outside the safety circle; for the velocity itself (what a legged body does)
+//!    `brake_buffer` outside the safety circle, an obstacle's motion toward the robot added to the
+//!    closing speed and its motion away never credited (it may have stopped since it was last
+//!    seen or heard); for the velocity itself (what a legged body does)
 //!    and for its part along the current heading (what a wheeled body does while it turns). Where
 //!    the blend must brake, an engaged obstacle's own field is taken instead if it goes faster
 //!    within the barrier (at a concave corner between cycles, the next one round leads on). A
@@ -75,8 +86,8 @@
 //!    by `progress_min` within `stuck_window` is a *stall* ([`Avoider::stalls`] counts them; the
 //!    Controller reports each). The robot then escapes by the next rung of a fixed ladder, and
 //!    the watch starts again:
-//!    1. it reverses its sense of rotation round every cluster without a teammate (the other way
-//!       round), and *yields* for `escape_time` to any engaged teammate with priority (a lower
+//!    1. it reverses its sense of rotation round every cluster the road rule does not fix (the
+//!       other way round), and *yields* for `escape_time` to any engaged teammate with priority (a lower
 //!       radio id: [`Avoider::set_id`]): it holds still while that one passes;
 //!    2. it backs off, for `escape_time`, straight away from the obstacle it is deepest in (through
 //!       the braking barrier), then goes on in its original senses;
@@ -150,6 +161,8 @@ struct Work {
     d: f32,
     /// Cycle radius.
     r: f32,
+    /// The distance the straight path must pass the core at to leave the cycle (rule 3).
+    leave: f32,
     /// Safety radius: size + robot radius + margin.
     safety: f32,
     /// d − r.
@@ -168,6 +181,7 @@ const EMPTY_WORK: Work = Work {
     q: Vec2::new(0.0, 0.0),
     d: 0.0,
     r: 0.0,
+    leave: 0.0,
     safety: 0.0,
     s: 0.0,
     in_range: false,
@@ -401,7 +415,7 @@ impl Avoider {
                 self.rung_since = now;
                 // Every rung turns the senses round: reversed on rungs 1 and 3, back to the
                 // original ones on rung 2.
-                self.reverse_static_senses();
+                self.reverse_senses();
             }
         }
         if self.stuck {
@@ -435,6 +449,7 @@ impl Avoider {
             let mut r =
                 time_variable_radius(safety, rel_speed, prm.reaction_time, prm.relative_speed_cap);
             let goal_gap2 = norm2(goal - o.core_point(goal));
+            let mut leave = r * (1.0 + prm.leave_margin);
             if goal_gap2 < r * r {
                 let goal_gap = crate::fastmath::sqrt(goal_gap2);
                 // Only a static obstacle blocks a goal: a teammate or a mover on it will move on
@@ -451,10 +466,18 @@ impl Avoider {
                     r = r.min(safety.max(goal_gap - 0.5 * prm.goal_tolerance));
                 }
             }
+            if goal_gap2 < leave * leave {
+                // Rule 3's margin stops half-way to the goal: a path that ends at the goal passes
+                // no farther from the core than the goal does, so a margin beyond the goal's gap
+                // would keep the robot on the cycle for good, however clear its way in.
+                let goal_gap = crate::fastmath::sqrt(goal_gap2);
+                leave = r.max(0.5 * (r + goal_gap)).min(leave);
+            }
             *w = Work {
                 q,
                 d,
                 r,
+                leave,
                 safety,
                 s: d - r,
                 in_range: d - r <= prm.lookahead,
@@ -539,7 +562,7 @@ impl Avoider {
             };
             let path = PathTest::new(p, rel, rel_speed, horizon, w, o);
             w.engaged = if w.was_engaged {
-                !path.clears(w.r, prm.leave_margin, self.sin_leave)
+                !path.clears(w.leave, self.sin_leave)
             } else {
                 path.enters(w.r, w.d)
             };

@@ -44,10 +44,10 @@ impl PathTest {
         self.miss2 < r * r && self.miss2 < closer * closer && self.toward > 0.0
     }
 
-    /// Whether the path clears the cycle with margin (rule 3): it passes at r·(1 + margin) or
-    /// more, or leads away from the core by more than 90° + δ (`sin_delta` = sin δ).
-    pub(super) fn clears(&self, r: f32, margin: f32, sin_delta: f32) -> bool {
-        let reach = r * (1.0 + margin);
+    /// Whether the path clears the cycle with margin (rule 3): it passes at `reach` (r·(1 + h),
+    /// or less where the goal is nearer) or more, or leads away from the core by more than
+    /// 90° + δ (`sin_delta` = sin δ).
+    pub(super) fn clears(&self, reach: f32, sin_delta: f32) -> bool {
         self.miss2 >= reach * reach || self.toward <= -sin_delta * self.scale
     }
 }

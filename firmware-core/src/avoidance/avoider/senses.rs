@@ -13,13 +13,11 @@ use crate::time::Instant;
 use core::f32::consts::FRAC_PI_2;
 
 impl Avoider {
-    /// Rule 8: turns round the remembered sense of every obstacle that is not a teammate (the road
-    /// rule keeps teammates' clusters counter-clockwise whatever is remembered).
-    pub(super) fn reverse_static_senses(&mut self) {
+    /// Rule 8: turns round the remembered sense of every obstacle (the road rule keeps the
+    /// clusters of moving teammates counter-clockwise whatever is remembered).
+    pub(super) fn reverse_senses(&mut self) {
         for r in self.records.iter_mut() {
-            if !matches!(r.source, ObstacleSource::Teammate(_)) {
-                r.rotation = r.rotation.reversed();
-            }
+            r.rotation = r.rotation.reversed();
         }
     }
 
@@ -109,16 +107,20 @@ impl Avoider {
                 }
                 given = best.map(|(_, _, r)| r);
             }
-            // The road rule: a cluster with a teammate in it is rounded counter-clockwise, by
-            // every robot. Two robots avoiding each other in opposite senses would have fields
-            // that carry both the same way, side by side, forever; in the same sense they
-            // revolve about each other and part. Not a cluster with a wall in it: a wall may have
-            // no way round on one side (counter-clockwise round a wall on the right runs backward
-            // along it), so there the geometry decides.
+            // The road rule: a cluster with an engaged moving teammate in it is rounded
+            // counter-clockwise, by every robot. Two robots avoiding each other in opposite
+            // senses would have fields that carry both the same way, side by side, forever; in
+            // the same sense they revolve about each other and part. A teammate slower than half
+            // `min_speed` is not avoiding (rule 6), and one not engaged is not avoided: neither
+            // can carry us along, so there the geometry decides. Nor a cluster with a wall in it:
+            // a wall may have no way round on one side (counter-clockwise round a wall on the
+            // right runs backward along it).
             let members = || work.iter().zip(obs).filter(|(w, _)| w.cluster == cluster);
-            let road_rule = members()
-                .any(|(_, o)| matches!(o.source(), ObstacleSource::Teammate(_)))
-                && !members().any(|(_, o)| matches!(o.shape(), Shape::Segment { .. }));
+            let moving = |o: &Obstacle| norm(o.velocity()) >= 0.5 * self.params.min_speed;
+            let road_rule = members().any(|(w, o)| {
+                w.engaged && matches!(o.source(), ObstacleSource::Teammate(_)) && moving(o)
+            }) && !members()
+                .any(|(_, o)| matches!(o.shape(), Shape::Segment { .. }));
             let rotation = match given {
                 _ if road_rule => Rotation::CounterClockwise,
                 Some(r) => r,
