@@ -47,13 +47,17 @@
 //!    is rounded as any static obstacle, by the side the geometry gives; so a robot bound for a
 //!    slot between parked teammates is not sent the long way round their whole row. Nor does a
 //!    moving teammate that is only in the cluster, not on the robot's way, set its sense. Except
-//!    where the cluster holds a wall (a
-//!    segment): a wall need not have a way round on both sides (a corridor's ends are out of
-//!    reach), and counter-clockwise round a wall on the robot's right runs backward along it,
-//!    without end; such a cluster (a teammate close to a wall) gets the side the geometry gives,
-//!    the free one. A robot whose teammate leaves the wall's cluster may change its sense once,
-//!    to the road rule's (meeting head-on by a wall, both first turn to the free side; then one
-//!    of them passes on the wall's side).
+//!    where the cluster holds a wall (a segment): a wall need not have a way round on both sides
+//!    (a corridor's ends are out of reach), and counter-clockwise round a wall on the robot's
+//!    right runs backward along it, without end; such a cluster (a teammate close to a wall) gets
+//!    the side the geometry gives, the free one. A robot whose teammate leaves the wall's cluster
+//!    may change its sense once, to the road rule's (meeting head-on by a wall, both first turn
+//!    to the free side; then one of them passes on the wall's side). Last, where the road rule
+//!    does not apply, a still disc whose cycle holds the goal (rule 1 shrank it to pass through
+//!    the goal: a neighbour of the robot's slot) is rounded the shorter way to the goal along
+//!    that cycle, whatever its cluster's sense (within `tie_band` of half a turn, the
+//!    cluster's): the robot is entering the cluster there, not rounding it, and the two
+//!    neighbours of a slot lead it in from either side, their cycles meeting at the goal.
 //! 5. **Combining.** Among the engaged obstacles the one whose cycle the robot is deepest in, the
 //!    least s = d − r, governs. Others within `blend_band` of it are blended in linearly, so the
 //!    command does not jump where two cycles meet. Each engaged obstacle contributes its velocity
@@ -167,6 +171,8 @@ struct Work {
     safety: f32,
     /// d − r.
     s: f32,
+    /// The goal lies inside the cycle (before rule 1 shrank it to pass through the goal).
+    holds_goal: bool,
     in_range: bool,
     /// Index into the records (u8: `Work` is one of [`MAX_OBSTACLES`] on the step's stack).
     record: Option<u8>,
@@ -184,6 +190,7 @@ const EMPTY_WORK: Work = Work {
     leave: 0.0,
     safety: 0.0,
     s: 0.0,
+    holds_goal: false,
     in_range: false,
     record: None,
     cluster: 0,
@@ -450,7 +457,8 @@ impl Avoider {
                 time_variable_radius(safety, rel_speed, prm.reaction_time, prm.relative_speed_cap);
             let goal_gap2 = norm2(goal - o.core_point(goal));
             let mut leave = r * (1.0 + prm.leave_margin);
-            if goal_gap2 < r * r {
+            let holds_goal = goal_gap2 < r * r;
+            if holds_goal {
                 let goal_gap = crate::fastmath::sqrt(goal_gap2);
                 // Only a static obstacle blocks a goal: a teammate or a mover on it will move on
                 // (and one that parks there is caught by the progress watch). A scan circle may
@@ -480,6 +488,7 @@ impl Avoider {
                 leave,
                 safety,
                 s: d - r,
+                holds_goal,
                 in_range: d - r <= prm.lookahead,
                 ..EMPTY_WORK
             };
@@ -567,7 +576,7 @@ impl Avoider {
                 path.enters(w.r, w.d)
             };
         }
-        self.assign_rotations(work, obs, p, free_velocity);
+        self.assign_rotations(work, obs, p, goal, free_velocity);
         let (mut desired, mut gov) = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
 
         // Rule 2, second pass: does following the field run into another cycle?
@@ -599,7 +608,7 @@ impl Avoider {
             if !added {
                 break;
             }
-            self.assign_rotations(work, obs, p, free_velocity);
+            self.assign_rotations(work, obs, p, goal, free_velocity);
             (desired, gov) = self.field(work, obs, p, goal_dir, free_speed, free_velocity);
         }
 

@@ -67,6 +67,7 @@ impl Avoider {
         work: &mut [Work],
         obs: &[Obstacle],
         p: Vec2,
+        goal: Vec2,
         motion: Vec2,
     ) {
         for i in 0..work.len() {
@@ -116,9 +117,10 @@ impl Avoider {
             // a wall may have no way round on one side (counter-clockwise round a wall on the
             // right runs backward along it).
             let members = || work.iter().zip(obs).filter(|(w, _)| w.cluster == cluster);
-            let moving = |o: &Obstacle| norm(o.velocity()) >= 0.5 * self.params.min_speed;
             let road_rule = members().any(|(w, o)| {
-                w.engaged && matches!(o.source(), ObstacleSource::Teammate(_)) && moving(o)
+                w.engaged
+                    && matches!(o.source(), ObstacleSource::Teammate(_))
+                    && !self.holds_still(o)
             }) && !members()
                 .any(|(_, o)| matches!(o.shape(), Shape::Segment { .. }));
             let rotation = match given {
@@ -130,10 +132,29 @@ impl Avoider {
                     .reversed(),
                 None => self.choose_rotation(work, obs, p, motion, cluster),
             };
-            for w in work.iter_mut().filter(|w| w.cluster == cluster) {
-                w.rotation = Some(rotation);
+            for (w, o) in work
+                .iter_mut()
+                .zip(obs)
+                .filter(|(w, _)| w.cluster == cluster)
+            {
+                // A still disc whose cycle holds the goal (a neighbour of the robot's slot) is
+                // rounded the shorter way to the goal along its cycle, which rule 1 made pass
+                // through the goal: the robot is entering the cluster there, not rounding it.
+                let to_goal = match o.shape() {
+                    Shape::Circle { .. } if w.holds_goal && !road_rule && self.holds_still(o) => {
+                        shorter_way(p - w.q, goal - w.q, self.params.tie_band)
+                    }
+                    _ => None,
+                };
+                w.rotation = Some(to_goal.unwrap_or(rotation));
             }
         }
+    }
+
+    /// A teammate or other obstacle slower than half `min_speed` is holding still, not avoiding
+    /// (rule 6 keeps an avoiding robot at `min_speed` or more unless the barrier brakes it).
+    fn holds_still(&self, o: &Obstacle) -> bool {
+        norm(o.velocity()) < 0.5 * self.params.min_speed
     }
 
     /// Rule 4, a fresh choice: the side of the cluster needing the smaller turn from the
@@ -237,6 +258,20 @@ impl Avoider {
                 }
             }
         }
+    }
+}
+
+/// The sense that carries a point at `from` (relative to a centre) to `to` the shorter way round;
+/// `None` within `tie_band` radians of half a turn, where either will do (the cluster's sense).
+fn shorter_way(from: Vec2, to: Vec2, tie_band: f32) -> Option<Rotation> {
+    let cross = from.x * to.y - from.y * to.x;
+    let (sin_tie, _) = crate::fastmath::sin_cos(tie_band);
+    if from.dot(&to) < 0.0 && cross.abs() <= sin_tie * norm(from) * norm(to) {
+        None
+    } else if cross > 0.0 {
+        Some(Rotation::CounterClockwise)
+    } else {
+        Some(Rotation::Clockwise)
     }
 }
 
