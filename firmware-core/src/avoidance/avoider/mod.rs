@@ -94,8 +94,10 @@
 //!       other way round), and *yields* for `escape_time` to any engaged teammate with priority (a lower
 //!       radio id: [`Avoider::set_id`]): it holds still while that one passes;
 //!    2. it backs off, for `escape_time`, straight away from the obstacle it is deepest in (through
-//!       the braking barrier), then goes on in its original senses;
-//!    3. both: backs off, then goes on in the reversed senses.
+//!       the braking barrier), then goes on in fresh senses: it forgets the remembered ones and
+//!       chooses again (a sense kept from an earlier encounter may be what holds it: between two
+//!       obstacles rounded the same way the fields oppose, reversed or not);
+//!    3. both: backs off, then goes on in the reversed fresh senses.
 //!
 //!    A stall beyond the last rung latches [`StuckReason::NoProgress`] until the goal moves (by
 //!    more than `goal_change`) or [`Avoider::reset`]; a goal inside a static obstacle's safety
@@ -420,9 +422,16 @@ impl Avoider {
             } else {
                 self.rung += 1;
                 self.rung_since = now;
-                // Every rung turns the senses round: reversed on rungs 1 and 3, back to the
-                // original ones on rung 2.
-                self.reverse_senses();
+                // Every rung changes the senses: the remembered ones reversed on rung 1, fresh
+                // choices on rung 2 and reversed fresh choices on rung 3 (rule 4 reverses fresh
+                // choices on odd rungs). A sense remembered from an earlier encounter may be what
+                // holds the robot (two obstacles it is between, rounded the same way: their
+                // fields oppose, and reversing both keeps them opposed).
+                if self.rung == 1 {
+                    self.reverse_senses();
+                } else {
+                    self.records.clear();
+                }
             }
         }
         if self.stuck {
