@@ -14,8 +14,8 @@ impl Avoider {
     /// closing speed ≤ √(2·a·(d − safety)). Checked both for the velocity itself (a legged body
     /// steps along it) and for its part along the current heading (a wheeled body drives along its
     /// heading while it turns onto the velocity). Nor more than the gap in one control period.
-    /// The gap is counted from `brake_buffer` outside the safety circle; an obstacle's motion toward
-    /// the robot is added to the closing speed, its motion away is not subtracted. Scaling keeps the
+    /// The gap is counted from `brake_buffer` outside the safety circle; the closing speed counts
+    /// the obstacle's own motion, except its motion away inside the safety circle. Scaling keeps the
     /// direction, so the body still turns onto the field while it slows.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn brake(
@@ -109,11 +109,16 @@ impl Avoider {
                 continue;
             }
             let n = (p - w.q) / w.d; // outward
-            // The obstacle's own motion toward the robot. Motion away is not credited: the
-            // obstacle may have stopped since it was last seen or heard (a heartbeat's velocity is
-            // up to a TDMA period old, more where frames are lost), and the robot must still stop
-            // before its safety circle.
-            let carried = o.velocity().dot(&n).max(0.0);
+            // The obstacle's own motion: + toward the robot. Inside the safety circle its motion
+            // away is not credited: it may have stopped since it was last seen or heard (a
+            // heartbeat's velocity is up to a TDMA period old, more where frames are lost), and a
+            // robot already within the margin must not close in on the strength of it.
+            let carried = o.velocity().dot(&n);
+            let carried = if w.d < w.safety {
+                carried.max(0.0)
+            } else {
+                carried
+            };
             let (cv, ca) = (v.dot(&n), along.dot(&n)); // negative when closing in
             if cv >= 0.0 && ca >= 0.0 {
                 continue;

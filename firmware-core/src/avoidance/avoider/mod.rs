@@ -75,9 +75,10 @@
 //! 7. **Braking barrier.** Last, the desired velocity is scaled down (direction kept) so that the
 //!    robot closes on no obstacle's safety circle faster than it could stop before it at
 //!    `arrive_decel`: closing speed ≤ √(2·a·gap) and ≤ gap per control period, gap counted from
-//!    `brake_buffer` outside the safety circle, an obstacle's motion toward the robot added to the
-//!    closing speed and its motion away never credited (it may have stopped since it was last
-//!    seen or heard); for the velocity itself (what a legged body does)
+//!    `brake_buffer` outside the safety circle, counting the obstacle's own motion, but inside the
+//!    safety circle not its motion away (it may have stopped since it was last seen or heard: a
+//!    robot already within the margin must not close in on the strength of a stale velocity);
+//!    for the velocity itself (what a legged body does)
 //!    and for its part along the current heading (what a wheeled body does while it turns). Where
 //!    the blend must brake, an engaged obstacle's own field is taken instead if it goes faster
 //!    within the barrier (at a concave corner between cycles, the next one round leads on). A
