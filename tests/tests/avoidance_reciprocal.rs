@@ -31,13 +31,16 @@ proptest! {
 
     /// Two robots on their way, each seeing the other (a little off, as heartbeats are) and the
     /// same posts: whenever both go round each other, they do so in the same sense, so their
-    /// fields part them instead of carrying them side by side.
+    /// fields part them instead of carrying them side by side. On their way: each moving at 0.2
+    /// m/s or more, so that even with the heartbeat's error (up to 0.14 m/s) each sees the other
+    /// moving; a teammate slower than half `min_speed` holds still, does not avoid, and is
+    /// rounded by the geometry (rule 4), so senses need not agree with it.
     #[test]
     fn independent_senses_agree(
         ax in -1.0f32..1.0, ay in -1.0f32..1.0, heading in -3.2f32..3.2,
         sep in 0.8f32..3.0, bearing in -3.2f32..3.2,
         goal_a in -0.6f32..0.6, goal_b in -0.6f32..0.6,
-        speed_a in 0.0f32..0.5, speed_b in 0.0f32..0.5,
+        speed_a in 0.2f32..0.5, speed_b in 0.2f32..0.5,
         noise in proptest::collection::vec(-0.1f32..0.1, 8),
         posts in proptest::collection::vec((-3.0f32..3.0, -3.0f32..3.0, 0.1f32..0.4), 0..4),
         radius_b in 0.15f32..0.3,
