@@ -22,11 +22,16 @@
 //!
 //! A lost robot stops broadcasting its pose (a wrong pose would pull the team after it), and
 //! goes looking: it drives, avoiding what it senses, toward where it last saw a landmark or a
-//! teammate, and turns in place once there (or if it never saw one), until it is found.
+//! teammate; once there (or if it never saw one) it searches, a spiral of places where it
+//! looks round ([`super::search`]), until it is found. Only a robot with a laser drives while
+//! lost: what it avoids must be placed relative to itself, and a lost belief places heartbeats
+//! wrongly. One without a laser turns in place, looking round, until it is found.
 
+use super::search::{Search, SearchAim};
 use super::{Controller, Localization};
-use crate::geometry::Pose;
-use crate::sensors::{Sighting, SightingTarget};
+use crate::geometry::{Pose, Vec2};
+use crate::sensors::{OdometryDelta, Sighting, SightingTarget};
+use crate::time::Instant;
 use protocol::PoseUncertainty;
 
 /// How far ahead of its heading a lost robot aims its turn, radians (it turns at its limit).
@@ -130,6 +135,9 @@ impl<const N: usize> Controller<N> {
             sightings: self.sightings_since_start,
         };
         self.lost = self.lost_rule().is_lost(self.lost, &health);
+        if !self.lost {
+            self.search = None;
+        }
         self.lost
     }
 
@@ -151,24 +159,52 @@ impl<const N: usize> Controller<N> {
         }
     }
 
-    /// Lost: go looking (see the module doc).
-    pub(super) fn lost_goal(&self, estimate: Pose) -> LostGoal {
+    /// Lost: go looking (see the module doc). `odometry` is the step's, for the search.
+    pub(super) fn lost_goal(
+        &mut self,
+        now: Instant,
+        estimate: Pose,
+        odometry: Option<&OdometryDelta>,
+    ) -> LostGoal {
         let look_round = LostGoal::LookRound(Pose::new(
             estimate.x,
             estimate.y,
             estimate.theta + LOOK_ROUND_RAD,
         ));
-        let Some(seen) = self.last_seen else {
-            return look_round;
-        };
-        let to = seen - estimate.position();
-        let near = 0.5 * self.lost_rule().see_range_m;
-        // Near enough to see it again: look round here.
-        let d2 = to.norm_squared();
-        if d2.is_nan() || d2 <= near * near {
+        // Without a laser a lost robot cannot place anything near it: heartbeats are placed
+        // relative to its belief, which is what is lost. It turns in place, which is safe.
+        let no_scan = self.last_scan_at == super::NOT_YET
+            || now - self.last_scan_at > self.config.blind_after;
+        if no_scan {
             return look_round;
         }
-        LostGoal::GoTo(Pose::new(seen.x, seen.y, libm::atan2f(to.y, to.x)))
+        let range = self.lost_rule().see_range_m;
+        if let (Some(seen), None) = (self.last_seen, &self.search) {
+            let to = seen - estimate.position();
+            let near = 0.5 * range;
+            let d2 = to.norm_squared();
+            // Far from it: go back there. Near enough to see it again: search from here.
+            if d2.is_finite() && d2 > near * near {
+                return LostGoal::GoTo(Pose::new(seen.x, seen.y, libm::atan2f(to.y, to.x)));
+            }
+        }
+        // Nowhere to go: it never saw anything, or it is back where it last did.
+        let search = self.search.get_or_insert_with(Search::new);
+        if let Some(o) = odometry {
+            search.advance(o);
+        }
+        match search.aim(range) {
+            SearchAim::LookRound => look_round,
+            SearchAim::Drive(ahead) => {
+                // The search's aim is in the robot's frame; the avoider works in the belief's,
+                // which places the robot's surroundings consistently within this step.
+                let (s, c) = crate::fastmath::sin_cos(estimate.theta);
+                let at = estimate.position()
+                    + Vec2::new(c * ahead.x - s * ahead.y, s * ahead.x + c * ahead.y);
+                let heading = estimate.theta + crate::fastmath::atan2(ahead.y, ahead.x);
+                LostGoal::GoTo(Pose::new(at.x, at.y, heading))
+            }
+        }
     }
 }
 
@@ -177,7 +213,8 @@ impl<const N: usize> Controller<N> {
 pub(super) enum LostGoal {
     /// Turn in place toward this pose's heading (it turns at its limit).
     LookRound(Pose),
-    /// Drive there, avoiding what it senses, to see the marker that was last seen there.
+    /// Drive there, avoiding what it senses: to see the marker last seen there, or to the
+    /// search's next station.
     GoTo(Pose),
 }
 

@@ -29,6 +29,7 @@ mod io;
 mod lost;
 pub mod mission;
 mod obstacles;
+mod search;
 
 use crate::avoidance::perception::BeamMask;
 use crate::avoidance::{Avoider, Obstacles, Tracker};
@@ -106,6 +107,8 @@ pub struct Controller<const N: usize> {
     sightings_since_start: u32,
     /// Where the marker of the last sighting used is (see `lost`).
     last_seen: Option<Vec2>,
+    /// The search of a lost robot with nowhere to go (see `search`).
+    search: Option<search::Search>,
     /// The beams of the step's scan that are teammates (see `perceive_scan`).
     scan_mask: BeamMask,
     stats: ControllerStats,
@@ -201,6 +204,7 @@ impl<const N: usize> Controller<N> {
             lost = false;
             sightings_since_start = 0;
             last_seen = None;
+            search = None;
             scan_mask = BeamMask::NONE;
             stats = ControllerStats::default();
             tracker = Tracker::new();
@@ -395,7 +399,7 @@ impl<const N: usize> Controller<N> {
         events.lost = self.update_lost(&uncertainty);
         let blind = self.update_blind(now, &live, &mut events);
         let demand = if events.lost {
-            match self.lost_goal(estimate) {
+            match self.lost_goal(now, estimate, inputs.odometry.as_ref()) {
                 lost::LostGoal::LookRound(pose) => {
                     self.holding = true;
                     Demand::Pose(pose)
