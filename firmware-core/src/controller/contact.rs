@@ -6,7 +6,8 @@
 //!
 //! 1. names what it touched: the obstacle of the last step whose surface is nearest the touch
 //!    point, within the reach of both robots' uncertainty (a teammate by id, a map obstacle by
-//!    index), else the place itself;
+//!    index); else the nearest teammate within k·√(σ_me² + σ_them²) of it, the error of the
+//!    two beliefs; else the place itself;
 //! 2. backs away along the normal ([`crate::motion::Demand::Retreat`]: a wheeled body reverses,
 //!    it does not turn round first) for `backoff_m`, then goes on toward its target;
 //! 3. corrects a touched teammate's heartbeat by where the touch says it is (beside this robot,
@@ -221,10 +222,12 @@ impl<const N: usize> Controller<N> {
     }
 
     /// What a touch at `point` was of: the obstacle of the last step whose surface is nearest
-    /// it, if within the reach of both robots' uncertainty; else the nearest teammate within the
-    /// widest error the Controller takes a belief to have (the association cap): where no map
-    /// obstacle or scan circle explains a touch, a teammate whose belief is off is the body
-    /// there, and correcting its place by the touch puts its disc where the touch was.
+    /// it, if within the reach of both robots' uncertainty; else the nearest teammate within
+    /// k·√(σ_me² + σ_them²) of it (`touch_gate_m`): where no map obstacle or scan circle
+    /// explains a touch, a teammate whose belief is off is the body there, and correcting its
+    /// place by the touch puts its disc where the touch was. The gate is the two beliefs' own
+    /// error, not a fixed cap: two robots whose beliefs are a metre apart from the truth touch
+    /// again and again if the touch is taken for a place, which is forgotten.
     fn touched(&self, point: Vec2) -> Touched {
         let reach = self.teammate_reach_slack();
         let mut best: Option<(f32, Touched)> = None;
@@ -240,7 +243,7 @@ impl<const N: usize> Controller<N> {
                 best = Some((d, what));
             }
             if let ObstacleSource::Teammate(id) = o.source()
-                && d <= reach + super::obstacles::ASSOCIATION_CAP_M
+                && d <= reach + self.touch_gate_m(id.index())
                 && mate.is_none_or(|(b, _)| d < b)
             {
                 mate = Some((d, id));

@@ -121,6 +121,21 @@ impl<const N: usize> Controller<N> {
         self.uncertainty_within(i, ASSOCIATION_CAP_M)
     }
 
+    /// How far a touch that nothing else explains may be from teammate `i`'s believed surface
+    /// and still be taken for it, beyond the reach slack: the association cap (the widest error
+    /// the Controller takes a belief to have), or the uncertainty term uncapped where that is
+    /// wider. A touch is certain to be of some body, and the two beliefs' error is what it
+    /// measures, however large the robots say it is.
+    pub(super) fn touch_gate_m(&self, i: usize) -> f32 {
+        match self.teammate_sigma(i) {
+            // NaN (an unknown σ of this robot) falls to the cap.
+            Some(_) => self
+                .uncertainty_within(i, f32::INFINITY)
+                .max(ASSOCIATION_CAP_M),
+            None => ASSOCIATION_CAP_M,
+        }
+    }
+
     /// How far from the obstacles' surfaces a touch may be and still be of one of them, metres.
     pub(super) fn teammate_reach_slack(&self) -> f32 {
         let t = &self.config.teammate_avoidance;
