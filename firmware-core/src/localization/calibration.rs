@@ -103,9 +103,16 @@ impl CalibrationConfig {
         wander_per_m: 1e-4,
     };
 
-    /// Whether any factor is learned.
-    pub fn is_on(&self) -> bool {
+    /// Whether the config asks for any factor to be learned.
+    pub fn is_requested(&self) -> bool {
         self.prior_sigma.iter().any(|s| *s > 0.0)
+    }
+
+    /// Whether any factor is learned: asked for, and built in (the `odometry-calibration`
+    /// feature). Every use of the calibration is behind this, so an image built without the
+    /// feature carries none of its code.
+    pub fn is_on(&self) -> bool {
+        cfg!(feature = "odometry-calibration") && self.is_requested()
     }
 
     /// Whether every value is finite and non-negative.
@@ -498,7 +505,8 @@ impl OdometryCalibration {
     }
 }
 
-#[cfg(test)]
+// The learning needs the feature; what a build without it does is tested in `config`.
+#[cfg(all(test, feature = "odometry-calibration"))]
 mod tests {
     use super::*;
     use crate::rng::Rng;

@@ -298,6 +298,9 @@ impl FilterConfig {
         if !self.calibration.is_valid() {
             return Err(ConfigError::Calibration);
         }
+        if self.calibration.is_requested() && !self.calibration.is_on() {
+            return Err(ConfigError::CalibrationNotBuilt);
+        }
         Ok(())
     }
 }
@@ -330,6 +333,8 @@ pub enum ConfigError {
     RangeScale,
     /// A calibration prior or wander is negative or not finite.
     Calibration,
+    /// The calibration is asked for, but firmware-core was built without it.
+    CalibrationNotBuilt,
 }
 
 impl fmt::Display for ConfigError {
@@ -349,8 +354,36 @@ impl fmt::Display for ConfigError {
             ConfigError::Calibration => {
                 "odometry calibration priors and wander must be finite and non-negative"
             }
+            ConfigError::CalibrationNotBuilt => {
+                "odometry calibration asked for, but firmware-core was built without its \
+                 `odometry-calibration` feature"
+            }
         })
     }
 }
 
 impl core::error::Error for ConfigError {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A config that asks for odometry calibration is honoured where the feature is built and
+    /// refused, not ignored, where it is not (`cargo test --no-default-features` runs the
+    /// second case).
+    #[test]
+    fn a_calibration_request_is_honoured_only_where_built() {
+        let config = FilterConfig {
+            calibration: CalibrationConfig::SCALES,
+            ..FilterConfig::DEFAULT
+        };
+        if cfg!(feature = "odometry-calibration") {
+            assert_eq!(config.validate(), Ok(()));
+            assert!(config.calibration.is_on());
+        } else {
+            assert_eq!(config.validate(), Err(ConfigError::CalibrationNotBuilt));
+            assert!(!config.calibration.is_on());
+        }
+        assert_eq!(FilterConfig::DEFAULT.validate(), Ok(()));
+    }
+}
