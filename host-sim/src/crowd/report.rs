@@ -277,7 +277,10 @@ pub fn targets(suite: &Suite) -> Vec<String> {
             (share < need).then(|| format!("{} {:.0} %", s.scene, share * 100.0))
         }),
     ));
-    out.push(verdict(
+    // A scene where ORCA did not finish has no time to compare with: said as such, not met.
+    let uncompared =
+        each(&|s| (!s.radio_off() && s.orca.all_arrived_s.is_none()).then(|| s.scene.clone()));
+    let mut pace = verdict(
         "with heartbeats: all arrived within 1.25 × ORCA's time",
         &each(&|s| {
             if s.radio_off() {
@@ -289,7 +292,14 @@ pub fn targets(suite: &Suite) -> Vec<String> {
                 _ => None,
             }
         }),
-    ));
+    );
+    if !uncompared.is_empty() {
+        pace.push_str(&format!(
+            "; not compared where ORCA did not finish: {}",
+            uncompared.join(", ")
+        ));
+    }
+    out.push(pace);
     out.push(verdict(
         "with heartbeats: mean path ratio ≤ 1.15",
         &each(&|s| {
