@@ -230,6 +230,9 @@ pub struct Outcome {
     /// Collision events by what touched: "laser – laser", "laser – no laser", "no laser – no
     /// laser" between robots, "laser – obstacle", "no laser – obstacle" (see [`touch_kinds`]).
     pub collisions_by_kind: BTreeMap<String, u64>,
+    /// Collision events by body pair, as the run's summary names them ("legged – legged",
+    /// "legged – wheeled+laser", "legged – obstacle", ...): pairs with none left out.
+    pub collisions_by_body_pair: BTreeMap<String, u64>,
     /// Times a robot became lost.
     pub lost_events: usize,
     /// Robots stuck (no progress) at the end.
@@ -300,6 +303,12 @@ pub fn run_scene(scene: Scene) -> anyhow::Result<Outcome> {
     Ok(Outcome {
         collisions: m.collisions,
         collisions_by_kind: touch_kinds(&sim),
+        collisions_by_body_pair: m
+            .by_pair
+            .iter()
+            .filter(|p| p.collisions > 0)
+            .map(|p| (p.pair.clone(), p.collisions))
+            .collect(),
         scene,
         converged_at_s,
         lost_events,
@@ -352,10 +361,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let collisions: u64 = outcomes.iter().map(|o| o.collisions).sum();
     let touching = outcomes.iter().filter(|o| o.collisions > 0).count();
     let lost: usize = outcomes.iter().map(|o| o.lost_events).sum();
-    let mut by_kind: BTreeMap<String, u64> = BTreeMap::new();
-    for (k, n) in outcomes.iter().flat_map(|o| &o.collisions_by_kind) {
-        *by_kind.entry(k.clone()).or_insert(0) += n;
-    }
+    let total_by = |of: fn(&Outcome) -> &BTreeMap<String, u64>| {
+        let mut all: BTreeMap<String, u64> = BTreeMap::new();
+        for (k, n) in outcomes.iter().flat_map(of) {
+            *all.entry(k.clone()).or_insert(0) += n;
+        }
+        all
+    };
+    let by_kind = total_by(|o| &o.collisions_by_kind);
+    let by_pair = total_by(|o| &o.collisions_by_body_pair);
     let summary = serde_json::json!({
         "seed": args.seed,
         "scenes": total,
@@ -364,6 +378,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "scenes_with_collisions": touching,
         "collisions": collisions,
         "collisions_by_kind": by_kind,
+        "collisions_by_body_pair": by_pair,
         "lost_events": lost,
         "outcomes": outcomes,
     });
@@ -406,6 +421,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     if !by_kind.is_empty() {
         let kinds: Vec<String> = by_kind.iter().map(|(k, n)| format!("{k}: {n}")).collect();
         println!("  collisions by what touched: {}", kinds.join(", "));
+        let pairs: Vec<String> = by_pair.iter().map(|(k, n)| format!("{k}: {n}")).collect();
+        println!("  collisions by body pair: {}", pairs.join(", "));
     }
     for o in outcomes.iter().filter(|o| o.converged_at_s.is_none()) {
         println!("  {}: {}", o.scene.name, o.reasons.join("; "));

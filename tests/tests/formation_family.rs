@@ -81,6 +81,26 @@ fn the_pinned_figures_are_what_the_code_gives() {
         .filter(|o| !o["converged_at_s"].is_null())
         .count();
     assert_eq!(pinned["converged"], converged);
+    // Every collision is of one body pair, in each scene and in the sum.
+    let pair_sum = |v: &Value| -> u64 {
+        v.as_object()
+            .unwrap()
+            .values()
+            .map(|n| n.as_u64().unwrap())
+            .sum()
+    };
+    for o in outcomes {
+        assert_eq!(
+            pair_sum(&o["collisions_by_body_pair"]),
+            o["collisions"].as_u64().unwrap(),
+            "{}",
+            o["name"]
+        );
+    }
+    assert_eq!(
+        pair_sum(&pinned["collisions_by_body_pair"]),
+        pinned["collisions"].as_u64().unwrap()
+    );
     // Re-run the three smallest scenes (the debug build is slow) and compare.
     let mut small: Vec<usize> = (0..COUNT).collect();
     small.sort_by_key(|&k| {
@@ -96,6 +116,12 @@ fn the_pinned_figures_are_what_the_code_gives() {
         let p = &outcomes[k];
         assert_eq!(p["name"], o.scene.name.as_str());
         assert_eq!(p["collisions"], o.collisions, "{}", o.scene.name);
+        assert_eq!(
+            p["collisions_by_body_pair"],
+            serde_json::to_value(&o.collisions_by_body_pair).unwrap(),
+            "{}",
+            o.scene.name
+        );
         assert_eq!(p["lost_events"], o.lost_events, "{}", o.scene.name);
         let at = p["converged_at_s"].as_f64();
         match (at, o.converged_at_s) {
