@@ -44,6 +44,12 @@ impl<const N: usize> Controller<N> {
             .map(|d| fastmath::atan2(d.y, d.x))
     }
 
+    /// No laser scan for `blind_after` (or none yet): what the robot sees round it by laser is
+    /// not known now.
+    pub(super) fn scan_stale(&self, now: Instant) -> bool {
+        self.last_scan_at == super::NOT_YET || now - self.last_scan_at > self.config.blind_after
+    }
+
     /// Blind: no laser scan for `blind_after` and no teammate heard (`live` is empty: no
     /// heartbeat within `heartbeat_max_age`) in a team of more than one robot. Such a robot
     /// cannot see what it would avoid: it holds still (from the start of the run too, until it
@@ -55,7 +61,7 @@ impl<const N: usize> Controller<N> {
         events: &mut StepEvents,
     ) -> bool {
         let after = self.config.blind_after;
-        let no_scan = self.last_scan_at == super::NOT_YET || now - self.last_scan_at > after;
+        let no_scan = self.scan_stale(now);
         let alone = self.config.protocol.period_slots <= 1;
         if !(no_scan && live.is_empty() && !alone) {
             self.blind_since = super::NOT_YET;

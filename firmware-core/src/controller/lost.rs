@@ -173,9 +173,7 @@ impl<const N: usize> Controller<N> {
         ));
         // Without a laser a lost robot cannot place anything near it: heartbeats are placed
         // relative to its belief, which is what is lost. It turns in place, which is safe.
-        let no_scan = self.last_scan_at == super::NOT_YET
-            || now - self.last_scan_at > self.config.blind_after;
-        if no_scan {
+        if self.scan_stale(now) {
             return look_round;
         }
         let range = self.lost_rule().see_range_m;

@@ -127,12 +127,13 @@ impl<const N: usize> Controller<N> {
     /// wider. A touch is certain to be of some body, and the two beliefs' error is what it
     /// measures, however large the robots say it is.
     pub(super) fn touch_gate_m(&self, i: usize) -> f32 {
-        match self.teammate_sigma(i) {
-            // NaN (an unknown σ of this robot) falls to the cap.
-            Some(_) => self
-                .uncertainty_within(i, f32::INFINITY)
-                .max(ASSOCIATION_CAP_M),
-            None => ASSOCIATION_CAP_M,
+        // Uncapped, `uncertainty_within` is infinite for a teammate that has not said its σ
+        // (and for a NaN σ of this robot, which `min` passes over): those fall to the cap.
+        let gate = self.uncertainty_within(i, f32::INFINITY);
+        if gate.is_finite() {
+            gate.max(ASSOCIATION_CAP_M)
+        } else {
+            ASSOCIATION_CAP_M
         }
     }
 
