@@ -2,6 +2,7 @@
 //! modules, and the integration tests call them directly.
 
 pub mod bench;
+pub mod corridors;
 pub mod crowd;
 pub mod family;
 pub mod mcap_export;

@@ -4,7 +4,7 @@ use clap::error::ErrorKind;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use host_sim::scenario::check::num;
 use host_sim::scenario::memory;
-use host_sim::{bench, crowd, family, mrclam, paper, run, sweep};
+use host_sim::{bench, corridors, crowd, family, mrclam, paper, run, sweep};
 
 #[derive(Debug, Parser)]
 #[command(name = "host-sim", version, about = "hetform's host simulator")]
@@ -28,6 +28,9 @@ enum Command {
     /// Generate a family of random formation scenes and run each; writes a table of what
     /// converged, collided, got lost or stalled, and why not.
     Family(family::Args),
+    /// Generate a family of corridor scenes (and take the original corridor) and run each over
+    /// seeds; prints whether the team reached F, when, and its collisions, or reported a dead end.
+    Corridors(corridors::Args),
     /// How fast the simulator runs the firmware at scale; prints one JSON line.
     Bench(bench::Args),
     /// The crowd benchmark: each scene run by hetform and by an ORCA peer; prints one table.
@@ -131,6 +134,7 @@ fn main() -> std::process::ExitCode {
         Command::Paper(args) => paper::run(&args),
         Command::Sweep(args) => sweep::run(&args),
         Command::Family(args) => family::run(&args),
+        Command::Corridors(args) => corridors::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Mrclam(args) => mrclam::run(&args),
         Command::Crowd(args) => crowd::run(&args),

@@ -64,6 +64,9 @@ pub struct StepEvents {
     pub passage_ahead: bool,
     /// This robot was the last through the passage and told the team.
     pub passage_cleared: bool,
+    /// No way ahead is wide enough for one robot (this robot's laser shows it, or a teammate
+    /// said so): the route stops and the team holds its formation. Once.
+    pub dead_end: bool,
     /// The avoider cannot make progress toward the target.
     pub stuck: bool,
     /// An obstacle's limit cycle governs the motion (Section 2.3).

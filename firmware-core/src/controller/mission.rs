@@ -14,6 +14,21 @@
 //!   direction of travel. A robot that is through and knows every live teammate to be through
 //!   (their heartbeats) broadcasts [`EventKind::PassageCleared`] once; the leader, on hearing it
 //!   (or finding it so itself), restores the formation.
+//! - **The way through**: the route gives only the corridor's direction. While a passage is
+//!   held, the independent robots carry the formation's centre along the route shifted across
+//!   it to the passage's centre ([`Protocol::set_route_offset`]), and back onto the route once
+//!   it is cleared. Every robot holds the same passage of a narrowing (reports whose centres lie
+//!   less than [`SAME_NARROWING_M`] apart along the way), by one rule applied to the reports it
+//!   heard and its own: the passage nearer the route line wins; two whose distances to it differ
+//!   by less than the avoider's safety margin are equally near, and then the one on the
+//!   right-hand side of the direction of travel wins ("keep right"); on the same side, the lower
+//!   reporter id's.
+//! - **Dead end**: an independent robot whose laser shows, for [`CONFIRM_SCANS`] scans in a row
+//!   and before the route's end, a place ahead where no usable interval is as wide as the
+//!   narrowest formation (one body and the avoider's margins on either side: 2 (r + m)) stops
+//!   the route and broadcasts [`EventKind::ObstacleAhead`] there once; every robot that hears it
+//!   stops its route too and reports the dead end. The formation protocol runs on: the team
+//!   holds its formation where it stopped.
 //!
 //! The mission owns the team's events ([`EventKind`]: halt, resume, goal reached, the passage
 //! events) and the route-speed share; it reads the [`Protocol`] but never changes it. What it
@@ -21,10 +36,10 @@
 //! one place.
 
 use super::config::ControllerConfig;
-use crate::avoidance::perception::{BeamMask, detect_narrow_passage_masked};
+use crate::avoidance::perception::{BeamMask, Widths, detect_way_ahead_masked};
 use crate::config::MAX_ROBOTS;
 use crate::formation::{Protocol, Route};
-use crate::geometry::{Pose, Vec2, norm};
+use crate::geometry::{Pose, Vec2, cross, norm};
 use crate::sensors::RangeScan;
 use protocol::{Coord, EventKind, Frame, Length, Message, RobotId, Role, Shape};
 
@@ -34,6 +49,9 @@ const CONFIRM_SCANS: u8 = 3;
 const CONFIRM_RADIUS_M: f32 = 0.5;
 /// The laser must face within this of the direction of travel, radians (its field covers the way).
 const FACING_RAD: f32 = 0.6;
+/// Passages whose centres lie less than this apart along the way are the same narrowing, metres
+/// (the span within which a cleared passage is not reported again).
+pub const SAME_NARROWING_M: f32 = 3.0;
 
 /// What a step of the mission reads.
 #[derive(Debug, Clone, Copy)]
@@ -57,6 +75,10 @@ pub struct MissionOutput {
     pub passage_ahead: bool,
     /// This robot reported the passage cleared.
     pub passage_cleared: bool,
+    /// This robot found, or heard of, a dead end ahead: the route stops (once).
+    pub dead_end: bool,
+    /// The shift of the route toward the passage held (zero without one).
+    pub route_offset: Vec2,
     /// Formation commands to issue, in order; when one fails, the rest are dropped and
     /// [`Mission::command_failed`] told.
     pub commands: heapless::Vec<FormationRequest, 2>,
@@ -101,7 +123,33 @@ struct Passage {
     centre: Vec2,
     /// Unit vector of the direction of travel through it.
     direction: Vec2,
+    /// From the route's nearest point to the centre (zero without a route).
+    offset: Vec2,
+    /// Who reported it.
+    reporter: RobotId,
     cleared_sent: bool,
+}
+
+impl Passage {
+    /// The gap rule of the module documentation: whether the team takes `self` rather than
+    /// `other`, with distances to the route line equal within `tie_m`.
+    fn preferred_to(&self, other: &Self, tie_m: f32) -> bool {
+        let (mine, theirs) = (norm(self.offset), norm(other.offset));
+        if (mine - theirs).abs() > tie_m {
+            return mine < theirs;
+        }
+        let right = |p: &Self| cross(p.direction, p.offset) < 0.0;
+        match (right(self), right(other)) {
+            (true, false) => true,
+            (false, true) => false,
+            _ => self.reporter < other.reporter,
+        }
+    }
+
+    /// Whether a passage centred at `centre` belongs to the same narrowing.
+    fn same_narrowing(&self, centre: Vec2) -> bool {
+        (centre - self.centre).dot(&self.direction).abs() < SAME_NARROWING_M
+    }
 }
 
 /// A teammate as the mission sees it: id, position, role.
@@ -119,10 +167,15 @@ pub struct Mission {
     /// What `restore` held before a restore was asked for, for [`Mission::command_failed`].
     undo: Option<Restore>,
     /// The last passage cleared: detections near it are the same passage seen again.
-    last_cleared: Option<Vec2>,
+    last_cleared: Option<Passage>,
     /// A passage being confirmed, and in how many scans in a row it was seen.
     candidate: Option<Vec2>,
     sightings: u8,
+    /// A blocked way being confirmed, and in how many scans in a row it was seen.
+    blocked: Option<Vec2>,
+    blocked_sightings: u8,
+    /// Where the way is blocked, once found or heard: the route is stopped.
+    dead_end: Option<Vec2>,
 }
 
 impl Default for Mission {
@@ -143,6 +196,9 @@ impl Mission {
             last_cleared: None,
             candidate: None,
             sightings: 0,
+            blocked: None,
+            blocked_sightings: 0,
+            dead_end: None,
         }
     }
 
@@ -217,17 +273,61 @@ impl Mission {
                 .all(|&(id, _, r)| r != Role::Independent || id > me)
     }
 
-    fn note_passage(&mut self, centre: Vec2, direction: Vec2) -> bool {
-        let seen_before = self.last_cleared.is_some_and(|c| norm(c - centre) < 3.0);
-        if self.passage.is_some() || seen_before {
+    /// A passage reported (by `reporter`, perhaps this robot): held if none is, or if it is of
+    /// the held one's narrowing and the gap rule prefers it. True for a new narrowing.
+    fn note_passage(
+        &mut self,
+        centre: Vec2,
+        direction: Vec2,
+        reporter: RobotId,
+        tie_m: f32,
+    ) -> bool {
+        if self.last_cleared.is_some_and(|c| c.same_narrowing(centre)) {
             return false;
         }
-        self.passage = Some(Passage {
+        let offset = self
+            .route
+            .as_ref()
+            .map_or(Vec2::zeros(), |r| centre - r.at(r.project(centre)));
+        let new = Passage {
             centre,
             direction,
+            offset,
+            reporter,
             cleared_sent: false,
-        });
-        true
+        };
+        match self.passage {
+            None => {
+                self.passage = Some(new);
+                true
+            }
+            Some(held) if held.same_narrowing(centre) && new.preferred_to(&held, tie_m) => {
+                self.passage = Some(Passage {
+                    cleared_sent: held.cleared_sent,
+                    ..new
+                });
+                false
+            }
+            Some(_) => false,
+        }
+    }
+
+    /// Whether `p` lies before the route's end (the way beyond it is not the team's).
+    fn before_end(&self, p: Vec2) -> bool {
+        self.route
+            .as_ref()
+            .is_some_and(|r| r.project(p) < r.length())
+    }
+
+    /// Counts a sighting at `seen` into `count`, the scans in a row that saw it near `at`.
+    fn confirm(count: &mut u8, at: &mut Option<Vec2>, seen: Option<Vec2>) -> bool {
+        *count = match (seen, *at) {
+            (Some(p), Some(c)) if norm(p - c) < CONFIRM_RADIUS_M => count.saturating_add(1),
+            (Some(_), _) => 1,
+            (None, _) => 0,
+        };
+        *at = seen;
+        *count >= CONFIRM_SCANS
     }
 
     /// One step: reads the team's events, the scan (with the beams its mask hides read as
@@ -256,55 +356,91 @@ impl Mission {
         let direction = self.direction(position, protocol);
         let mut cleared_heard = false;
         out.route_speed = self.route_share(role, live);
+        let tie_m = config.avoider.safety_margin;
 
         for frame in inbox {
             if let Message::Event(kind) = &frame.message {
                 match *kind {
                     EventKind::NarrowPassageAhead { x, y, .. } => {
-                        self.note_passage(Vec2::new(x.m(), y.m()), direction);
+                        let centre = Vec2::new(x.m(), y.m());
+                        self.note_passage(centre, direction, frame.sender, tie_m);
                     }
                     EventKind::PassageCleared => cleared_heard = true,
                     EventKind::Halt => out.halt = Some(true),
                     EventKind::Resume => out.halt = Some(false),
                     EventKind::GoalReached => out.goal_reached = true,
-                    // Obstacles come to each robot through its own senses.
-                    EventKind::ObstacleAhead { .. } => {}
+                    EventKind::ObstacleAhead { x, y } => {
+                        if self.dead_end.is_none() {
+                            self.dead_end = Some(Vec2::new(x.m(), y.m()));
+                            out.dead_end = true;
+                        }
+                    }
                 }
             }
         }
 
-        if let (true, Role::Independent, Some((scan, mask)), None) =
-            (policy.detect && speaks, role, scan, self.passage)
-            && protocol
-                .formation()
-                .is_some_and(|(f, _)| f.shape() != policy.shape)
+        // The way ahead is read outside a passage, in a formation other than single file: the
+        // look-ahead is straight, and a passage's way is the team's once it is committed to.
+        if let (true, Role::Independent, Some((scan, mask)), None, None) = (
+            policy.detect && speaks,
+            role,
+            scan,
+            self.passage,
+            self.dead_end,
+        ) && protocol
+            .formation()
+            .is_some_and(|(f, _)| f.shape() != policy.shape)
         {
+            let floor = 2.0 * (config.radius_m + config.avoider.safety_margin);
             let needed = Self::width_across(protocol, direction) + policy.clearance_m;
             let heading = crate::fastmath::atan2(direction.y, direction.x);
-            // Trust a passage only when the laser looks the way the team travels, the gap is one
-            // a robot could use (narrower is a wall seen through a teammate's shadow), and
-            // several scans in a row agree.
+            // Trust what the laser shows only when it looks the way the team travels, and when
+            // several scans in a row agree. A gap narrower than one body and its margins is no
+            // way (it is a wall seen through a teammate's shadow, or a dead end).
             let facing = crate::fastmath::wrap(estimate.theta - heading).abs() < FACING_RAD;
-            let seen = detect_narrow_passage_masked(
-                scan,
-                mask,
-                estimate,
-                heading,
-                needed,
-                policy.lookahead_m,
-            )
-            .filter(|p| {
-                facing && p.width >= 2.0 * (config.radius_m + config.avoider.safety_margin)
-            });
-            self.sightings = match (seen, self.candidate) {
-                (Some(p), Some(c)) if norm(p.centre - c) < CONFIRM_RADIUS_M => self.sightings + 1,
-                (Some(_), _) => 1,
-                (None, _) => 0,
+            let widths = Widths { min: needed, floor };
+            // The way a blocked place must close: the route's, else the line of travel.
+            let along = self.route.as_ref().map(|r| (r, r.project(position)));
+            let way_at = |d: f32| match along {
+                Some((r, s)) => r.at(s + d),
+                None => position + direction * d,
             };
-            self.candidate = seen.map(|p| p.centre);
-            if let Some(p) = seen
-                && self.sightings >= CONFIRM_SCANS
-                && self.note_passage(p.centre, direction)
+            let way = if facing {
+                let lookahead = policy.lookahead_m;
+                detect_way_ahead_masked(scan, mask, estimate, heading, widths, lookahead, &way_at)
+            } else {
+                Default::default()
+            };
+            // A narrowing or a blocked place beside or behind a teammate may be made by that
+            // teammate (its beams unmasked): either counts only ahead of the whole team, by the
+            // margin a robot is through a passage by, and a dead end only before the route's end.
+            let ahead_of_team = |b: Vec2| {
+                let ahead = |p: Vec2| (b - p).dot(&direction) > policy.past_m;
+                ahead(position) && live.iter().all(|&(_, p, _)| ahead(p))
+            };
+            let blocked = way
+                .blocked
+                .map(|b| b.centre)
+                .filter(|&b| self.before_end(b) && ahead_of_team(b));
+            let seen = way.narrow.filter(|p| ahead_of_team(p.centre));
+            let confirmed_blocked =
+                Self::confirm(&mut self.blocked_sightings, &mut self.blocked, blocked);
+            let confirmed_seen = Self::confirm(
+                &mut self.sightings,
+                &mut self.candidate,
+                seen.map(|p| p.centre),
+            );
+            if let (true, Some(at)) = (confirmed_blocked, blocked) {
+                self.dead_end = Some(at);
+                out.dead_end = true;
+                if let (Ok(x), Ok(y)) = (Coord::from_m(at.x), Coord::from_m(at.y)) {
+                    let _ = out
+                        .send
+                        .push(Message::Event(EventKind::ObstacleAhead { x, y }));
+                }
+            } else if let Some(p) = seen
+                && confirmed_seen
+                && self.note_passage(p.centre, direction, me, tie_m)
             {
                 out.passage_ahead = true;
                 if let (Ok(x), Ok(y), Ok(width)) = (
@@ -358,7 +494,7 @@ impl Mission {
         }
         if cleared_heard {
             if let Some(p) = self.passage.take() {
-                self.last_cleared = Some(p.centre);
+                self.last_cleared = Some(p);
             }
             if let (true, Some(restore)) = (leader, self.restore) {
                 let (shape, scale, heading, members) = restore;
@@ -374,6 +510,7 @@ impl Mission {
                 }
             }
         }
+        out.route_offset = self.passage.map_or(Vec2::zeros(), |p| p.offset);
     }
 }
 
@@ -437,6 +574,64 @@ mod tests {
         let share = step(&mut m, &[], Role::Independent).route_speed.unwrap();
         assert!((share - 0.6).abs() < 1e-6, "{share}");
         assert_eq!(step(&mut m, &[], Role::Dependent).route_speed, None);
+    }
+
+    #[test]
+    fn every_robot_holds_the_same_gap_whatever_order_it_hears_the_reports_in() {
+        let route = Route::new(&[Vec2::zeros(), Vec2::new(30.0, 0.0)]).unwrap();
+        let along = Vec2::new(1.0, 0.0);
+        // Two gaps of one narrowing, equally near the route within the 0.1 m tie, and the
+        // north one reported twice.
+        let reports = [
+            (Vec2::new(15.0, 1.2), RobotId(0)),
+            (Vec2::new(15.3, -1.25), RobotId(2)),
+            (Vec2::new(15.1, 1.21), RobotId(1)),
+        ];
+        let held = |order: [usize; 3], tie: f32| {
+            let mut m = Mission::new();
+            m.set_route(route.clone(), 0.2);
+            for i in order {
+                m.note_passage(reports[i].0, along, reports[i].1, tie);
+            }
+            let p = m.passage.unwrap();
+            // A report of the next narrowing does not move the team off the one it holds.
+            m.note_passage(
+                Vec2::new(16.0 + SAME_NARROWING_M, 0.1),
+                along,
+                RobotId(0),
+                tie,
+            );
+            assert_eq!(m.passage, Some(p));
+            (p.centre, p.offset)
+        };
+        let orders = [
+            [0, 1, 2],
+            [0, 2, 1],
+            [1, 0, 2],
+            [1, 2, 0],
+            [2, 0, 1],
+            [2, 1, 0],
+        ];
+        // Keep right: the south gap.
+        for order in orders {
+            let (centre, offset) = held(order, 0.1);
+            assert_eq!(centre, reports[1].0, "{order:?}");
+            assert!((offset - Vec2::new(0.0, -1.25)).norm() < 1e-5, "{offset:?}");
+        }
+        // Without the tie the nearer wins, and of one gap's two reports the lower id's.
+        for order in orders {
+            assert_eq!(held(order, 0.0).0, reports[0].0, "{order:?}");
+        }
+    }
+
+    #[test]
+    fn a_dead_end_heard_stops_the_route_once() {
+        let mut m = Mission::new();
+        let x = Coord::from_m(12.0).unwrap();
+        let y = Coord::from_m(0.0).unwrap();
+        let dead_end = [event(1, 0, EventKind::ObstacleAhead { x, y })];
+        assert!(step(&mut m, &dead_end, Role::Dependent).dead_end);
+        assert!(!step(&mut m, &dead_end, Role::Dependent).dead_end);
     }
 
     #[test]

@@ -394,6 +394,7 @@ impl<const N: usize> Controller<N> {
             switched: out.switched,
             passage_ahead: mission_out.passage_ahead,
             passage_cleared: mission_out.passage_cleared,
+            dead_end: mission_out.dead_end,
             ..StepEvents::default()
         };
         events.lost = self.update_lost(&uncertainty);
@@ -475,9 +476,10 @@ impl<const N: usize> Controller<N> {
         if let Some(halted) = out.halt {
             self.protocol.set_halted(halted);
         }
-        if out.goal_reached {
+        if out.goal_reached || out.dead_end {
             self.protocol.stop_route();
         }
+        self.protocol.set_route_offset(out.route_offset);
         if let Some(speed) = out.route_speed {
             self.protocol.set_route_speed(speed);
         }

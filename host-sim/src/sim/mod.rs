@@ -520,6 +520,10 @@ impl Simulation {
                 (e.switched, "formation switch took effect"),
                 (e.passage_ahead, "saw a narrow passage ahead"),
                 (e.passage_cleared, "last through the passage"),
+                (
+                    e.dead_end,
+                    "dead end: no way ahead wide enough, the team stops",
+                ),
                 (lost, "lost: goes looking"),
                 (found, "found itself again"),
                 (e.stalled, "stalled: no progress, escaping"),

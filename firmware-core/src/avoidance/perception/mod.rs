@@ -39,7 +39,10 @@ mod passage;
 
 pub use beams::BeamMask;
 pub use extract::{ExtractParams, ExtractReport, extract_obstacles, extract_obstacles_masked};
-pub use passage::{Passage, detect_narrow_passage, detect_narrow_passage_masked};
+pub use passage::{
+    Passage, WayAhead, Widths, detect_narrow_passage, detect_narrow_passage_masked,
+    detect_way_ahead_masked,
+};
 
 use crate::geometry::Pose;
 use crate::sensors::RangeScan;

@@ -67,9 +67,61 @@ pub fn detect_narrow_passage_masked(
     min_width: f32,
     lookahead: f32,
 ) -> Option<Passage> {
+    let widths = Widths {
+        min: min_width,
+        floor: 0.0,
+    };
+    let line = |_: f32| Vec2::zeros();
+    detect_way_ahead_masked(scan, mask, pose, heading, widths, lookahead, &line).narrow
+}
+
+/// The widths [`detect_way_ahead_masked`] compares the free ways with, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Widths {
+    /// A way narrower than this is a narrow passage (the formation's width plus clearance).
+    pub min: f32,
+    /// A way narrower than this is no way at all (the narrowest formation: one body and its
+    /// margins); 0 counts every usable interval as a way.
+    pub floor: f32,
+}
+
+/// What the laser shows of the way ahead: the narrowest passage below `min` if it is at least
+/// `floor` wide, and the nearest place where no usable interval is `floor` wide.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WayAhead {
+    /// The narrowest passage ahead, as [`detect_narrow_passage`] gives it.
+    pub narrow: Option<Passage>,
+    /// The nearest slice of the look-ahead with returns whose widest usable interval is below
+    /// the floor, and where the line of travel is not seen free (`centre` on that line, `width`
+    /// its widest interval, 0 for none): the way is blocked there.
+    pub blocked: Option<Passage>,
+}
+
+/// [`detect_narrow_passage_masked`] that also says where the way ahead is blocked: no usable
+/// interval of a slice is `widths.floor` wide, and the way's point `way(d)` at that distance `d`
+/// ahead (the route's, for a team on one) is not seen free. A narrowest way below the floor is
+/// no passage. Empty for unusable inputs, as [`detect_narrow_passage`].
+#[must_use]
+pub fn detect_way_ahead_masked(
+    scan: &RangeScan,
+    mask: &BeamMask,
+    pose: Pose,
+    heading: f32,
+    widths: Widths,
+    lookahead: f32,
+    way_at: &dyn Fn(f32) -> Vec2,
+) -> WayAhead {
+    let min_width = widths.min;
     let ok = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0e3;
-    if !(scan_ok(scan) && pose_ok(&pose) && heading.is_finite() && ok(min_width) && ok(lookahead)) {
-        return None;
+    let floor_ok = widths.floor.is_finite() && widths.floor >= 0.0;
+    if !(scan_ok(scan)
+        && pose_ok(&pose)
+        && heading.is_finite()
+        && ok(min_width)
+        && floor_ok
+        && ok(lookahead))
+    {
+        return WayAhead::default();
     }
     let robot = pose.position();
     let (sin, cos) = crate::fastmath::sin_cos(heading);
@@ -140,27 +192,41 @@ pub fn detect_narrow_passage_masked(
             }
         }
     }
-    let mut best: Option<Passage> = None;
+    let mut way = WayAhead::default();
+    let mut narrowest: Option<Passage> = None;
     for (slice, st) in slices.iter_mut().enumerate() {
         if !st.any {
             continue;
         }
         consider(st, slice, half, true);
-        // No usable interval: nothing known to pass through (a wall across the way, or all
-        // hidden). Not a passage; the avoider deals with a blocked way.
-        let Some((width, mid)) = st.widest else {
-            continue;
-        };
         let mid_along = (slice as f32 + 0.5) * slice_len;
-        if width < min_width && best.is_none_or(|b| width < b.width) {
-            best = Some(Passage {
-                centre: robot + h * mid_along + lateral * mid,
-                width,
-                distance: mid_along,
-            });
+        // No usable interval at least the floor wide: nothing known to pass through (a wall
+        // across the way, or all hidden). Not a passage: the way is blocked here.
+        let (width, mid) = st.widest.unwrap_or((0.0, 0.0));
+        let at = Passage {
+            centre: robot + h * mid_along + lateral * mid,
+            width,
+            distance: mid_along,
+        };
+        // Blocked: no usable interval the floor wide, and the way not seen free there (a
+        // slice whose returns are few, of walls at a grazing angle, has no usable interval
+        // either, but the way through it is seen open).
+        let centre = robot + h * mid_along;
+        if widths.floor > 0.0
+            && (st.widest.is_none() || width < widths.floor)
+            && way.blocked.is_none()
+            && seen(scan, mask, pose, way_at(mid_along)) != Seen::Free
+        {
+            way.blocked = Some(Passage { centre, ..at });
+        }
+        if st.widest.is_some() && width < min_width && narrowest.is_none_or(|b| width < b.width) {
+            narrowest = Some(at);
         }
     }
-    best
+    // The narrowest way below the floor is no passage (a wall seen through a teammate's shadow,
+    // or a dead end): then none is reported.
+    way.narrow = narrowest.filter(|p| p.width >= widths.floor);
+    way
 }
 
 /// What the laser knows of a point.

@@ -180,6 +180,51 @@ fn narrow_gap_between_an_obstacle_and_a_wall() {
 }
 
 #[test]
+fn a_wall_across_with_a_slit_is_a_blocked_way_and_a_gap_is_not() {
+    // Corridor walls at y = ±2; across it at x = 3, a wall with a 0.3 m slit at y = 1.
+    let pose = Pose::new(0.0, 0.0, 0.0);
+    let mut walls = [
+        (Vec2::new(-1.0, 2.0), Vec2::new(8.0, 2.0)),
+        (Vec2::new(-1.0, -2.0), Vec2::new(8.0, -2.0)),
+        (Vec2::new(3.0, -2.0), Vec2::new(3.0, 0.85)),
+        (Vec2::new(3.0, 1.15), Vec2::new(3.0, 2.0)),
+    ];
+    let line = |d: f32| Vec2::new(d, 0.0);
+    let widths = Widths {
+        min: 3.8,
+        floor: 0.7,
+    };
+    let ahead = |scan: &RangeScan| {
+        detect_way_ahead_masked(scan, &BeamMask::NONE, pose, 0.0, widths, 4.0, &line)
+    };
+    let way = ahead(&cast(pose, &[], &walls, 6.0));
+    let blocked = way.blocked.expect("blocked");
+    assert!((blocked.centre.x - 3.0).abs() < 0.4, "{blocked:?}");
+    assert_eq!(way.narrow, None);
+    // A 1.5 m gap instead of the slit: a narrow passage, not a blocked way.
+    walls[2].1 = Vec2::new(3.0, -0.3);
+    walls[3].0 = Vec2::new(3.0, 1.2);
+    let way = ahead(&cast(pose, &[], &walls, 6.0));
+    assert_eq!(way.blocked, None);
+    let p = way.narrow.expect("narrow");
+    assert!(
+        (p.width - 1.5).abs() < 0.15 && (p.centre.y - 0.45).abs() < 0.15,
+        "{p:?}"
+    );
+    // The open corridor is neither.
+    let way = detect_way_ahead_masked(
+        &cast(pose, &[], &walls[..2], 6.0),
+        &BeamMask::NONE,
+        pose,
+        0.0,
+        widths,
+        4.0,
+        &line,
+    );
+    assert_eq!(way, WayAhead::default());
+}
+
+#[test]
 fn beam_mask_sets_and_clears() {
     let mut m = BeamMask::NONE;
     assert!(m.is_empty());

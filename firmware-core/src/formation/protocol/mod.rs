@@ -220,6 +220,8 @@ struct Travel {
     progress: f32,
     /// The slot whose route step has been taken.
     applied: Option<u32>,
+    /// The route's shift ([`Protocol::set_route_offset`]).
+    offset: Vec2,
 }
 
 /// One robot's end of the formation protocol. See the [module doc](crate::formation).

@@ -18,8 +18,13 @@ impl Protocol {
             return Vec2::zeros();
         }
         t.applied = Some(slot);
-        t.progress = t.progress.max(t.route.project(z)).min(t.route.length());
-        let carrot = t.route.at(t.progress + t.step);
+        // The route shifted by the offset: progress is read on the route itself.
+        let on_route = z - t.offset;
+        t.progress = t
+            .progress
+            .max(t.route.project(on_route))
+            .min(t.route.length());
+        let carrot = t.route.at(t.progress + t.step) + t.offset;
         let d = carrot - z;
         let n = norm(d);
         if n > t.step && n > 0.0 {
@@ -46,7 +51,20 @@ impl Protocol {
             step: speed * self.cfg.slot_length.secs_f32(),
             progress: 0.0,
             applied: None,
+            offset: Vec2::zeros(),
         });
+    }
+
+    /// Shifts the route the formation's centre follows by `offset` (world, metres; zero for
+    /// the route itself): the mission's way through a passage beside the route. Non-finite
+    /// offsets are ignored.
+    pub fn set_route_offset(&mut self, offset: Vec2) {
+        if let Some(t) = self.travel.as_mut()
+            && offset.x.is_finite()
+            && offset.y.is_finite()
+        {
+            t.offset = offset;
+        }
     }
 
     /// Changes the route speed of a journey under way (the Controller scales it by the team's
