@@ -11,6 +11,10 @@
 //! - `slalom`: two obstacles in a row, the first's gap on the north, the second's on the south;
 //! - `dead-end`: a wall across the corridor with a slit too narrow for one robot.
 //!
+//! Each obstacle is a plate across the corridor (a wall segment, short along it): the team's
+//! passage ends where the narrowing it first saw ends (see `controller::mission`), so a long
+//! obstacle, whose far end the look-ahead does not reach, is not one of the family.
+//!
 //! Corridor widths are drawn from 2.5 to 5 m, gaps from 1.2 to 1.8 m (each at least one
 //! Pioneer and the avoider's margins wide, and below the diamond's width plus the passage
 //! clearance, so that the team must go to single file), slits from 0.1 to 0.4 m. Teams are of 4
@@ -136,65 +140,53 @@ pub fn scene(seed: u64, k: usize) -> anyhow::Result<Scene> {
     let mut gap = || round2(rng.random_range(1.2..=1.8));
     let first_x = START_X + 10.0;
     let mut obstacles = String::new();
-    let mut circle = |x: f64, y: f64, r: f64| {
+    let mut plate = |x: f64, from: f64, to: f64| {
         let _ = writeln!(
             obstacles,
-            "\n[[obstacles]]\ncircle = {{ x = {x:.2}, y = {y:.2}, r = {r:.2} }}"
+            "\n[[obstacles]]\nwall = {{ from = [{x:.2}, {from:.2}], to = [{x:.2}, {to:.2}] }}"
         );
     };
-    // An obstacle against one wall: its near slot (0-0.15 m) is no way for a robot.
-    let against = |g: f64, south: bool, slot: f64| {
-        let r = (width - g - slot) / 2.0;
-        let y = if south {
-            -half + slot + r
+    // An obstacle against one wall: a plate across the corridor from that wall, leaving the
+    // gap `g` on the other side.
+    let against = |g: f64, south: bool| {
+        if south {
+            (-half, half - g)
         } else {
-            half - slot - r
-        };
-        (y, r)
+            (half, -half + g)
+        }
     };
     let (gaps, end_x, dead_end_x) = match kind {
         "north" | "south" => {
             let g = gap();
-            let slot = round2(rng.random_range(0.0..=0.15));
-            let (y, r) = against(g, kind == "north", slot);
-            circle(first_x + r, y, r);
-            (vec![g], first_x + 2.0 * r + 10.0, None)
+            let (from, to) = against(g, kind == "north");
+            plate(first_x, from, to);
+            (vec![g], first_x + 10.0, None)
         }
         "middle" => {
             let (g1, g2) = (gap(), gap());
-            let r = ((width - g1 - g2) / 2.0).max(0.3);
-            circle(first_x + r, -half + g1 + r, r);
-            (vec![g1, g2], first_x + 2.0 * r + 10.0, None)
+            plate(first_x, -half + g1, half - g2);
+            (vec![g1, g2], first_x + 10.0, None)
         }
         "slalom" => {
             let (g1, g2) = (gap(), gap());
-            let slots = (
-                round2(rng.random_range(0.0..=0.15)),
-                round2(rng.random_range(0.0..=0.15)),
-            );
-            let (y1, r1) = against(g1, true, slots.0);
-            let (y2, r2) = against(g2, false, slots.1);
             // The second far enough on for the single file to be through the first and the
             // formation restored: the file's length, the passage's margin and a look-ahead.
             let spacing = (n - 1) as f64 + 1.0 + LOOKAHEAD_M + rng.random_range(0.0..=2.0);
-            let x2 = first_x + 2.0 * r1 + spacing;
-            circle(first_x + r1, y1, r1);
-            circle(x2 + r2, y2, r2);
-            (vec![g1, g2], x2 + 2.0 * r2 + 10.0, None)
+            let x2 = round2(first_x + spacing);
+            let (from, to) = against(g1, true);
+            plate(first_x, from, to);
+            let (from, to) = against(g2, false);
+            plate(x2, from, to);
+            (vec![g1, g2], x2 + 10.0, None)
         }
         _ => {
             // A wall across, its slit off the middle, on either side.
             let slit = round2(rng.random_range(0.1..=0.4));
             let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
             let at = side * round2(rng.random_range(0.25..=0.75) * (half - slit));
-            let x = first_x;
-            for (from, to) in [(-half, at - slit / 2.0), (at + slit / 2.0, half)] {
-                let _ = writeln!(
-                    obstacles,
-                    "\n[[obstacles]]\nwall = {{ from = [{x:.2}, {from:.2}], to = [{x:.2}, {to:.2}] }}"
-                );
-            }
-            (vec![slit], x + 10.0, Some(x))
+            plate(first_x, -half, at - slit / 2.0);
+            plate(first_x, at + slit / 2.0, half);
+            (vec![slit], first_x + 10.0, Some(first_x))
         }
     };
     let end_x = end_x.ceil();
@@ -368,10 +360,12 @@ pub fn met(scene: &Scene, run: &Run) -> bool {
     if scene.passable {
         run.reached && run.collisions == 0
     } else {
+        // Reported before the team came within its look-ahead of the wall is on time.
         !run.reached
             && run.collisions == 0
-            && matches!((run.dead_end_at_s, run.arrived_at_s),
-                (Some(d), Some(a)) if d - a <= DEAD_END_REPORT_S)
+            && run
+                .dead_end_at_s
+                .is_some_and(|d| run.arrived_at_s.is_none_or(|a| d - a <= DEAD_END_REPORT_S))
     }
 }
 

@@ -379,30 +379,34 @@ impl Mission {
             }
         }
 
-        // The way ahead is read outside a passage, in a formation other than single file: the
-        // look-ahead is straight, and a passage's way is the team's once it is committed to.
-        if let (true, Role::Independent, Some((scan, mask)), None, None) = (
-            policy.detect && speaks,
-            role,
-            scan,
-            self.passage,
-            self.dead_end,
-        ) && protocol
-            .formation()
-            .is_some_and(|(f, _)| f.shape() != policy.shape)
+        // Narrow passages are looked for outside one, in a formation other than single file; a
+        // blocked way always.
+        if let (true, Role::Independent, Some((scan, mask)), None) =
+            (policy.detect && speaks, role, scan, self.dead_end)
+            && let Some((formation, _)) = protocol.formation()
         {
+            let looking = self.passage.is_none() && formation.shape() != policy.shape;
             let floor = 2.0 * (config.radius_m + config.avoider.safety_margin);
-            let needed = Self::width_across(protocol, direction) + policy.clearance_m;
+            let needed = if looking {
+                Self::width_across(protocol, direction) + policy.clearance_m
+            } else {
+                floor
+            };
             let heading = crate::fastmath::atan2(direction.y, direction.x);
             // Trust what the laser shows only when it looks the way the team travels, and when
             // several scans in a row agree. A gap narrower than one body and its margins is no
             // way (it is a wall seen through a teammate's shadow, or a dead end).
             let facing = crate::fastmath::wrap(estimate.theta - heading).abs() < FACING_RAD;
             let widths = Widths { min: needed, floor };
-            // The way a blocked place must close: the route's, else the line of travel.
-            let along = self.route.as_ref().map(|r| (r, r.project(position)));
+            // The way a blocked place must close: the route's (shifted to the passage held),
+            // else the line of travel.
+            let offset = self.passage.map_or(Vec2::zeros(), |p| p.offset);
+            let along = self
+                .route
+                .as_ref()
+                .map(|r| (r, r.project(position - offset)));
             let way_at = |d: f32| match along {
-                Some((r, s)) => r.at(s + d),
+                Some((r, s)) => r.at(s + d) + offset,
                 None => position + direction * d,
             };
             let way = if facing {
@@ -422,7 +426,7 @@ impl Mission {
                 .blocked
                 .map(|b| b.centre)
                 .filter(|&b| self.before_end(b) && ahead_of_team(b));
-            let seen = way.narrow.filter(|p| ahead_of_team(p.centre));
+            let seen = way.narrow.filter(|p| looking && ahead_of_team(p.centre));
             let confirmed_blocked =
                 Self::confirm(&mut self.blocked_sightings, &mut self.blocked, blocked);
             let confirmed_seen = Self::confirm(

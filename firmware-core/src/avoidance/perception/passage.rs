@@ -92,14 +92,14 @@ pub struct WayAhead {
     /// The narrowest passage ahead, as [`detect_narrow_passage`] gives it.
     pub narrow: Option<Passage>,
     /// The nearest slice of the look-ahead with returns whose widest usable interval is below
-    /// the floor, and where the line of travel is not seen free (`centre` on that line, `width`
-    /// its widest interval, 0 for none): the way is blocked there.
+    /// the floor, and where the way is seen closed (`centre` on the line of travel, `width` its
+    /// widest interval, 0 for none): the way is blocked there.
     pub blocked: Option<Passage>,
 }
 
 /// [`detect_narrow_passage_masked`] that also says where the way ahead is blocked: no usable
-/// interval of a slice is `widths.floor` wide, and the way's point `way(d)` at that distance `d`
-/// ahead (the route's, for a team on one) is not seen free. A narrowest way below the floor is
+/// interval of a slice is `widths.floor` wide, and the beam toward the way's point `way_at(d)`
+/// at that distance `d` ahead (the route's, for a team on one) ends within a slice of it. A narrowest way below the floor is
 /// no passage. Empty for unusable inputs, as [`detect_narrow_passage`].
 #[must_use]
 pub fn detect_way_ahead_masked(
@@ -192,6 +192,13 @@ pub fn detect_way_ahead_masked(
             }
         }
     }
+    // The way is closed at a point when the beam toward it ends there, within a slice of it:
+    // not beyond (seen open), nor well short of it (hidden by something nearer, such as a
+    // teammate whose beams the mask missed: nothing known of the way).
+    let closes = |at: Vec2| {
+        beam_toward(scan, mask, pose, at)
+            .is_some_and(|(r, dist)| r < scan.max_range && (r - dist).abs() <= slice_len)
+    };
     let mut way = WayAhead::default();
     let mut narrowest: Option<Passage> = None;
     for (slice, st) in slices.iter_mut().enumerate() {
@@ -208,14 +215,14 @@ pub fn detect_way_ahead_masked(
             width,
             distance: mid_along,
         };
-        // Blocked: no usable interval the floor wide, and the way not seen free there (a
-        // slice whose returns are few, of walls at a grazing angle, has no usable interval
-        // either, but the way through it is seen open).
+        // Blocked: no usable interval the floor wide, and the way closed there (a slice whose
+        // returns are few, of walls at a grazing angle, has no usable interval either, but the
+        // way through it is seen open).
         let centre = robot + h * mid_along;
         if widths.floor > 0.0
             && (st.widest.is_none() || width < widths.floor)
             && way.blocked.is_none()
-            && seen(scan, mask, pose, way_at(mid_along)) != Seen::Free
+            && closes(way_at(mid_along))
         {
             way.blocked = Some(Passage { centre, ..at });
         }
@@ -240,8 +247,9 @@ enum Seen {
     Hidden,
 }
 
-/// What the beam toward `at` says of it.
-fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
+/// The range of the beam toward `at`, and the distance to it; `None` outside the field of
+/// view or for a beam without a valid range.
+fn beam_toward(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Option<(f32, f32)> {
     let d = at - pose.position();
     let dist = crate::geometry::norm(d);
     let bearing =
@@ -253,15 +261,27 @@ fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
     };
     let k = crate::fastmath::round(bearing / scan.angle_increment);
     if !(k >= 0.0 && (k as usize) < scan.ranges.len()) {
-        return Seen::Hidden; // outside the field of view
+        return None;
     }
+    mask.range(scan, k as usize)
+        .filter(|r| r.is_finite())
+        .map(|r| (r, dist))
+}
+
+/// What the beam toward `at` says of it.
+fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
+    // Outside the field of view, or no valid range: unknown.
+    let Some((r, dist)) = beam_toward(scan, mask, pose, at) else {
+        return Seen::Hidden;
+    };
     // A surface seen at a grazing angle spreads over the gap between two beams.
     let footprint = 0.05f32.max(2.0 * dist * scan.angle_increment);
-    match mask.range(scan, k as usize) {
-        Some(r) if r.is_finite() && r >= scan.max_range => Seen::Free,
-        Some(r) if r.is_finite() && r > dist + footprint => Seen::Free,
-        Some(r) if r.is_finite() && r >= dist - footprint => Seen::Occupied,
-        _ => Seen::Hidden,
+    if r >= scan.max_range || r > dist + footprint {
+        Seen::Free
+    } else if r >= dist - footprint {
+        Seen::Occupied
+    } else {
+        Seen::Hidden
     }
 }
 
