@@ -77,8 +77,6 @@ pub struct MissionOutput {
     pub passage_cleared: bool,
     /// This robot found, or heard of, a dead end ahead: the route stops (once).
     pub dead_end: bool,
-    /// The shift of the route toward the passage held (zero without one).
-    pub route_offset: Vec2,
     /// Formation commands to issue, in order; when one fails, the rest are dropped and
     /// [`Mission::command_failed`] told.
     pub commands: heapless::Vec<FormationRequest, 2>,
@@ -148,8 +146,15 @@ impl Passage {
 
     /// Whether a passage centred at `centre` belongs to the same narrowing.
     fn same_narrowing(&self, centre: Vec2) -> bool {
-        (centre - self.centre).dot(&self.direction).abs() < SAME_NARROWING_M
+        same_narrowing(self.centre, self.direction, centre)
     }
+}
+
+/// Whether a passage centred at `centre` belongs to the narrowing of one centred at `held`
+/// with direction of travel `direction`: their centres lie less than [`SAME_NARROWING_M`]
+/// apart along the way.
+fn same_narrowing(held: Vec2, direction: Vec2, centre: Vec2) -> bool {
+    (centre - held).dot(&direction).abs() < SAME_NARROWING_M
 }
 
 /// A teammate as the mission sees it: id, position, role.
@@ -166,16 +171,17 @@ pub struct Mission {
     restore: Option<Restore>,
     /// What `restore` held before a restore was asked for, for [`Mission::command_failed`].
     undo: Option<Restore>,
-    /// The last passage cleared: detections near it are the same passage seen again.
-    last_cleared: Option<Passage>,
+    /// The last passage cleared, its centre and direction of travel: detections of its
+    /// narrowing are the same passage seen again.
+    last_cleared: Option<(Vec2, Vec2)>,
     /// A passage being confirmed, and in how many scans in a row it was seen.
     candidate: Option<Vec2>,
     sightings: u8,
     /// A blocked way being confirmed, and in how many scans in a row it was seen.
     blocked: Option<Vec2>,
     blocked_sightings: u8,
-    /// Where the way is blocked, once found or heard: the route is stopped.
-    dead_end: Option<Vec2>,
+    /// The way is blocked, found or heard: the route is stopped.
+    dead_end: bool,
 }
 
 impl Default for Mission {
@@ -185,6 +191,11 @@ impl Default for Mission {
 }
 
 impl Mission {
+    /// The shift of the route toward the passage held (zero without one).
+    pub fn route_offset(&self) -> Vec2 {
+        self.passage.map_or(Vec2::zeros(), |p| p.offset)
+    }
+
     /// No route, no passage.
     pub const fn new() -> Self {
         Self {
@@ -198,7 +209,7 @@ impl Mission {
             sightings: 0,
             blocked: None,
             blocked_sightings: 0,
-            dead_end: None,
+            dead_end: false,
         }
     }
 
@@ -282,7 +293,10 @@ impl Mission {
         reporter: RobotId,
         tie_m: f32,
     ) -> bool {
-        if self.last_cleared.is_some_and(|c| c.same_narrowing(centre)) {
+        if self
+            .last_cleared
+            .is_some_and(|(c, d)| same_narrowing(c, d, centre))
+        {
             return false;
         }
         let offset = self
@@ -369,9 +383,9 @@ impl Mission {
                     EventKind::Halt => out.halt = Some(true),
                     EventKind::Resume => out.halt = Some(false),
                     EventKind::GoalReached => out.goal_reached = true,
-                    EventKind::ObstacleAhead { x, y } => {
-                        if self.dead_end.is_none() {
-                            self.dead_end = Some(Vec2::new(x.m(), y.m()));
+                    EventKind::ObstacleAhead { .. } => {
+                        if !self.dead_end {
+                            self.dead_end = true;
                             out.dead_end = true;
                         }
                     }
@@ -381,7 +395,7 @@ impl Mission {
 
         // Narrow passages are looked for outside one, in a formation other than single file; a
         // blocked way always.
-        if let (true, Role::Independent, Some((scan, mask)), None) =
+        if let (true, Role::Independent, Some((scan, mask)), false) =
             (policy.detect && speaks, role, scan, self.dead_end)
             && let Some((formation, _)) = protocol.formation()
         {
@@ -435,7 +449,7 @@ impl Mission {
                 seen.map(|p| p.centre),
             );
             if let (true, Some(at)) = (confirmed_blocked, blocked) {
-                self.dead_end = Some(at);
+                self.dead_end = true;
                 out.dead_end = true;
                 if let (Ok(x), Ok(y)) = (Coord::from_m(at.x), Coord::from_m(at.y)) {
                     let _ = out
@@ -498,7 +512,7 @@ impl Mission {
         }
         if cleared_heard {
             if let Some(p) = self.passage.take() {
-                self.last_cleared = Some(p);
+                self.last_cleared = Some((p.centre, p.direction));
             }
             if let (true, Some(restore)) = (leader, self.restore) {
                 let (shape, scale, heading, members) = restore;
@@ -514,7 +528,6 @@ impl Mission {
                 }
             }
         }
-        out.route_offset = self.passage.map_or(Vec2::zeros(), |p| p.offset);
     }
 }
 

@@ -479,7 +479,7 @@ impl<const N: usize> Controller<N> {
         if out.goal_reached || out.dead_end {
             self.protocol.stop_route();
         }
-        self.protocol.set_route_offset(out.route_offset);
+        self.protocol.set_route_offset(self.mission.route_offset());
         if let Some(speed) = out.route_speed {
             self.protocol.set_route_speed(speed);
         }
