@@ -202,6 +202,7 @@ impl<const N: usize> Controller<N> {
     /// A new scan: its obstacles (every return covered), tracked for their velocities, its
     /// circles attributed to teammates where they match one, and the beam mask of the attributed
     /// ones for the passage detector (see the module documentation).
+    #[inline(never)] // The scan's temporaries leave the stack before the step goes on.
     pub(super) fn perceive_scan(
         &mut self,
         now: Instant,
