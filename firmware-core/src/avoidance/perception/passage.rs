@@ -67,9 +67,61 @@ pub fn detect_narrow_passage_masked(
     min_width: f32,
     lookahead: f32,
 ) -> Option<Passage> {
+    let widths = Widths {
+        min: min_width,
+        floor: 0.0,
+    };
+    let line = |_: f32| Vec2::zeros();
+    detect_way_ahead_masked(scan, mask, pose, heading, widths, lookahead, &line).narrow
+}
+
+/// The widths [`detect_way_ahead_masked`] compares the free ways with, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Widths {
+    /// A way narrower than this is a narrow passage (the formation's width plus clearance).
+    pub min: f32,
+    /// A way narrower than this is no way at all (the narrowest formation: one body and its
+    /// margins); 0 counts every usable interval as a way.
+    pub floor: f32,
+}
+
+/// What the laser shows of the way ahead: the narrowest passage below `min` if it is at least
+/// `floor` wide, and the nearest place where no usable interval is `floor` wide.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WayAhead {
+    /// The narrowest passage ahead, as [`detect_narrow_passage`] gives it.
+    pub narrow: Option<Passage>,
+    /// The nearest slice of the look-ahead with returns whose widest usable interval is below
+    /// the floor, and where the way is seen closed (`centre` on the line of travel, `width` its
+    /// widest interval, 0 for none): the way is blocked there.
+    pub blocked: Option<Passage>,
+}
+
+/// [`detect_narrow_passage_masked`] that also says where the way ahead is blocked: no usable
+/// interval of a slice is `widths.floor` wide, and the beam toward the way's point `way_at(d)`
+/// at that distance `d` ahead (the route's, for a team on one) ends within a slice of it. A narrowest way below the floor is
+/// no passage. Empty for unusable inputs, as [`detect_narrow_passage`].
+#[must_use]
+pub fn detect_way_ahead_masked(
+    scan: &RangeScan,
+    mask: &BeamMask,
+    pose: Pose,
+    heading: f32,
+    widths: Widths,
+    lookahead: f32,
+    way_at: &dyn Fn(f32) -> Vec2,
+) -> WayAhead {
+    let min_width = widths.min;
     let ok = |v: f32| v.is_finite() && v > 0.0 && v <= 1.0e3;
-    if !(scan_ok(scan) && pose_ok(&pose) && heading.is_finite() && ok(min_width) && ok(lookahead)) {
-        return None;
+    let floor_ok = widths.floor.is_finite() && widths.floor >= 0.0;
+    if !(scan_ok(scan)
+        && pose_ok(&pose)
+        && heading.is_finite()
+        && ok(min_width)
+        && floor_ok
+        && ok(lookahead))
+    {
+        return WayAhead::default();
     }
     let robot = pose.position();
     let (sin, cos) = crate::fastmath::sin_cos(heading);
@@ -140,27 +192,48 @@ pub fn detect_narrow_passage_masked(
             }
         }
     }
-    let mut best: Option<Passage> = None;
+    // The way is closed at a point when the beam toward it ends there, within a slice of it:
+    // not beyond (seen open), nor well short of it (hidden by something nearer, such as a
+    // teammate whose beams the mask missed: nothing known of the way).
+    let closes = |at: Vec2| {
+        beam_toward(scan, mask, pose, at)
+            .is_some_and(|(r, dist)| r < scan.max_range && (r - dist).abs() <= slice_len)
+    };
+    let mut way = WayAhead::default();
+    let mut narrowest: Option<Passage> = None;
     for (slice, st) in slices.iter_mut().enumerate() {
         if !st.any {
             continue;
         }
         consider(st, slice, half, true);
-        // No usable interval: nothing known to pass through (a wall across the way, or all
-        // hidden). Not a passage; the avoider deals with a blocked way.
-        let Some((width, mid)) = st.widest else {
-            continue;
-        };
         let mid_along = (slice as f32 + 0.5) * slice_len;
-        if width < min_width && best.is_none_or(|b| width < b.width) {
-            best = Some(Passage {
-                centre: robot + h * mid_along + lateral * mid,
-                width,
-                distance: mid_along,
-            });
+        // No usable interval at least the floor wide: nothing known to pass through (a wall
+        // across the way, or all hidden). Not a passage: the way is blocked here.
+        let (width, mid) = st.widest.unwrap_or((0.0, 0.0));
+        let at = Passage {
+            centre: robot + h * mid_along + lateral * mid,
+            width,
+            distance: mid_along,
+        };
+        // Blocked: no usable interval the floor wide, and the way closed there (a slice whose
+        // returns are few, of walls at a grazing angle, has no usable interval either, but the
+        // way through it is seen open).
+        let centre = robot + h * mid_along;
+        if widths.floor > 0.0
+            && (st.widest.is_none() || width < widths.floor)
+            && way.blocked.is_none()
+            && closes(way_at(mid_along))
+        {
+            way.blocked = Some(Passage { centre, ..at });
+        }
+        if st.widest.is_some() && width < min_width && narrowest.is_none_or(|b| width < b.width) {
+            narrowest = Some(at);
         }
     }
-    best
+    // The narrowest way below the floor is no passage (a wall seen through a teammate's shadow,
+    // or a dead end): then none is reported.
+    way.narrow = narrowest.filter(|p| p.width >= widths.floor);
+    way
 }
 
 /// What the laser knows of a point.
@@ -174,8 +247,9 @@ enum Seen {
     Hidden,
 }
 
-/// What the beam toward `at` says of it.
-fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
+/// The range of the beam toward `at`, and the distance to it; `None` outside the field of
+/// view or for a beam without a valid range.
+fn beam_toward(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Option<(f32, f32)> {
     let d = at - pose.position();
     let dist = crate::geometry::norm(d);
     let bearing =
@@ -187,15 +261,27 @@ fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
     };
     let k = crate::fastmath::round(bearing / scan.angle_increment);
     if !(k >= 0.0 && (k as usize) < scan.ranges.len()) {
-        return Seen::Hidden; // outside the field of view
+        return None;
     }
+    mask.range(scan, k as usize)
+        .filter(|r| r.is_finite())
+        .map(|r| (r, dist))
+}
+
+/// What the beam toward `at` says of it.
+fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
+    // Outside the field of view, or no valid range: unknown.
+    let Some((r, dist)) = beam_toward(scan, mask, pose, at) else {
+        return Seen::Hidden;
+    };
     // A surface seen at a grazing angle spreads over the gap between two beams.
     let footprint = 0.05f32.max(2.0 * dist * scan.angle_increment);
-    match mask.range(scan, k as usize) {
-        Some(r) if r.is_finite() && r >= scan.max_range => Seen::Free,
-        Some(r) if r.is_finite() && r > dist + footprint => Seen::Free,
-        Some(r) if r.is_finite() && r >= dist - footprint => Seen::Occupied,
-        _ => Seen::Hidden,
+    if r >= scan.max_range || r > dist + footprint {
+        Seen::Free
+    } else if r >= dist - footprint {
+        Seen::Occupied
+    } else {
+        Seen::Hidden
     }
 }
 
