@@ -74,7 +74,11 @@ fn sin_cos_outside(x: f32) -> (f32, f32) {
 /// √x, exact (IEEE 754, correctly rounded): NaN for negative x or NaN, as `libm::sqrtf`. On a
 /// Cortex-M4F (any ARM target with a hard-float FPU) it is the FPU's `VSQRT.F32`, one
 /// instruction; elsewhere `libm::sqrtf`, which gives the same bits.
-#[inline]
+///
+/// Out of line: inlined, its operand's trip through the fixed register s15 costs moves and
+/// spills at each of its many call sites, more flash than the calls (check.py's `flash_bytes`)
+/// and no fewer instructions a step.
+#[inline(never)]
 pub fn sqrt(x: f32) -> f32 {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     {

@@ -46,13 +46,13 @@ def main():
         rows = chunk.strip().splitlines()
         if len(rows) < 2:
             continue
-        func = re.sub(r"::h[0-9a-f]{16}$", "", rows[0])[:110]
+        func = re.sub(r"::h[0-9a-f]{16}$", "", rows[0])[:240]
         loc = rows[1].rsplit(":", 2)[0]
         f = short(loc)
         by_file[f] += n
         by_func[func] += n
         by_crate[crate(f)] += n
-        by_outer[re.sub(r"::h[0-9a-f]{16}$", "", rows[-2])[:110]] += n
+        by_outer[re.sub(r"::h[0-9a-f]{16}$", "", rows[-2])[:240]] += n
         # The innermost frame in our own code (std, heapless, nalgebra inlined into it count there).
         owner = f
         for i in range(1, len(rows), 2):
@@ -65,8 +65,8 @@ def main():
         for i in range(0, len(rows) - 2, 2):
             g = re.sub(r"::h[0-9a-f]{16}$", "", rows[i])
             if g.startswith(("firmware_core::", "firmware_mcu::", "protocol::")):
-                inlined[g[:110]] += n
-                inlined_sites[g[:110]].add(rows[i + 3])
+                inlined[g[:240]] += n
+                inlined_sites[g[:240]].add(rows[i + 3])
     total = sum(sizes)
     print(f"code bytes: {total}")
     for title, c in (("crate", by_crate), ("file", by_file), ("our file, std inlined", by_owner), ("function (innermost)", by_func),
