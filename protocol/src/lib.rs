@@ -23,7 +23,7 @@ pub use frame::{
 pub use link::{Link, RxStats};
 pub use message::{
     Body, EVENT_MAX_BODY_LEN, EventKind, FormationCommand, FormationOffsets, Heartbeat, Message,
-    OFFSETS_PER_MESSAGE, Offset, PoseBroadcast, PoseUncertainty, Role, Shape, SlotClaim,
+    OFFSETS_PER_MESSAGE, Offset, Placement, PoseBroadcast, PoseUncertainty, Role, Shape, SlotClaim,
 };
 pub use stream::{Feed, FrameAccumulator};
 pub use units::{

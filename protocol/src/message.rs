@@ -27,6 +27,8 @@ pub enum Message {
     SlotClaim(SlotClaim),
     /// Liveness, and where a robot is and how fast it moves (teammates avoid it as a moving obstacle).
     Heartbeat(Heartbeat),
+    /// Where a teammate's laser saw another robot: a position fix for that robot's filter.
+    Placement(Placement),
 }
 
 impl Message {
@@ -36,7 +38,10 @@ impl Message {
             max(PoseBroadcast::MAX_BODY_LEN, FormationCommand::MAX_BODY_LEN),
             max(FormationOffsets::MAX_BODY_LEN, EVENT_MAX_BODY_LEN),
         ),
-        max(SlotClaim::MAX_BODY_LEN, Heartbeat::MAX_BODY_LEN),
+        max(
+            max(SlotClaim::MAX_BODY_LEN, Heartbeat::MAX_BODY_LEN),
+            Placement::MAX_BODY_LEN,
+        ),
     );
 
     /// A short name of the message kind, for logs and counters.
@@ -48,6 +53,7 @@ impl Message {
             Message::Event(_) => "event",
             Message::SlotClaim(_) => "slot-claim",
             Message::Heartbeat(_) => "heartbeat",
+            Message::Placement(_) => "placement",
         }
     }
 }
@@ -338,4 +344,25 @@ pub struct Heartbeat {
 impl Heartbeat {
     /// Worst-case body size, discriminant included.
     pub const MAX_BODY_LEN: usize = TAG + 2 * COORD + 2 * SPEED + TAG + TAG + 3 * BYTE;
+}
+
+/// Where the sender's range sensor saw another robot of the team, in world coordinates: the
+/// centre of the laser cluster the sender attributed to it, and how sure the sender is of that
+/// place (its own uncertainty and the cluster's). The robot placed takes it as a position fix;
+/// it is what a robot that carries no markers has in place of eq. 4's sighting by a teammate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Placement {
+    /// The robot seen.
+    pub robot: RobotId,
+    /// Where it was seen, x.
+    pub x: Coord,
+    /// Where it was seen, y.
+    pub y: Coord,
+    /// The standard deviation of (x, y) along its worst axis.
+    pub sigma: Sigma,
+}
+
+impl Placement {
+    /// Worst-case body size, discriminant included.
+    pub const MAX_BODY_LEN: usize = TAG + BYTE + 2 * COORD + BYTE;
 }

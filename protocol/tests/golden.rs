@@ -95,6 +95,14 @@ fn offsets_event_claim_heartbeat_body_bytes() {
     );
 
     assert_eq!(body(&heartbeat()), GOLDEN_HEARTBEAT_BODY);
+
+    let placement = Message::Placement(Placement {
+        robot: RobotId(5),
+        x: Coord::from_code(1).unwrap(),
+        y: Coord::from_code(-1).unwrap(),
+        sigma: Sigma::from_m(0.032).unwrap(), // 2⁵ mm: code 80
+    });
+    assert_eq!(body(&placement), [0x06, 0x05, 0x02, 0x01, 0x50]);
 }
 
 fn heartbeat() -> Message {

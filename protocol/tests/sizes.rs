@@ -103,6 +103,18 @@ fn heartbeat_worst_case() {
     assert_eq!(wire(&m).len(), wire_len(Heartbeat::MAX_BODY_LEN));
 }
 
+#[test]
+fn placement_worst_case() {
+    let m = Message::Placement(Placement {
+        robot: RobotId(255),
+        x: far(),
+        y: far(),
+        sigma: Sigma::UNKNOWN,
+    });
+    assert_eq!(body_len(&m), Placement::MAX_BODY_LEN);
+    assert_eq!(wire(&m).len(), wire_len(Placement::MAX_BODY_LEN));
+}
+
 const SPEED_MAX: i16 = units::SPEED_MAX_MM_S;
 
 #[test]
@@ -117,6 +129,7 @@ fn every_frame_fits_the_radio_payload() {
         ("event", EVENT_MAX_BODY_LEN, 26),
         ("slot-claim", SlotClaim::MAX_BODY_LEN, 23),
         ("heartbeat", Heartbeat::MAX_BODY_LEN, 31),
+        ("placement", Placement::MAX_BODY_LEN, 24),
     ];
     for (name, body, frame) in table {
         assert_eq!(wire_len(body), frame, "{name}");

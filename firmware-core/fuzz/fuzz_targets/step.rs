@@ -296,6 +296,13 @@ enum Body {
         first: u8,
         offsets: Vec<(CoordIn, CoordIn)>,
     },
+    /// A teammate's laser placed `robot` (this robot's own id included, by chance or not).
+    Placement {
+        robot: u8,
+        x: CoordIn,
+        y: CoordIn,
+        sigma: u8,
+    },
 }
 
 #[derive(Arbitrary, Debug, Clone, Copy)]
@@ -446,6 +453,12 @@ impl Body {
                 EventIn::GoalReached => EventKind::GoalReached,
                 EventIn::Halt => EventKind::Halt,
                 EventIn::Resume => EventKind::Resume,
+            }),
+            Body::Placement { robot, x, y, sigma } => Message::Placement(protocol::Placement {
+                robot: RobotId(robot % MAX_ROBOTS as u8),
+                x: x.coord(),
+                y: y.coord(),
+                sigma: Sigma::from_code(sigma),
             }),
             Body::SlotClaim {
                 nonce,

@@ -159,6 +159,10 @@ pub struct ControllerStats {
     pub pinned: u32,
     /// Steps held still for want of a laser and the radio.
     pub blind_steps: u32,
+    /// Placements of teammates sent (see the `placement` module).
+    pub placements_sent: u32,
+    /// Placements of this robot taken as position fixes.
+    pub placements_used: u32,
 }
 
 impl ControllerStats {

@@ -7,7 +7,9 @@
 //! 2. **Receive**: every radio payload is split into frames at the COBS delimiters, verified by
 //!    the [`protocol::Link`] (CRC, MAC, replay window) and dispatched: pose broadcasts become the
 //!    sender's [`TeammateBelief`] (eq. 4) and go to the formation protocol, heartbeats make the
-//!    sender a moving obstacle, team events drive the corridor behaviour ([`mission`]).
+//!    sender a moving obstacle, team events drive the corridor behaviour ([`mission`]), and a
+//!    teammate's placement of this robot (where its laser saw it) is a position fix for the
+//!    filter (the `placement` module).
 //! 3. **Update** the filter on each sighting this robot uses (eq. 3, eq. 4), resample if the
 //!    effective sample size is low, and read the estimate and the validity q (Definition 1).
 //! 4. **Formation**: the [`Protocol`] says whose slot it is, whether to hold still, where to go
@@ -29,6 +31,7 @@ mod io;
 mod lost;
 pub mod mission;
 mod obstacles;
+mod placement;
 mod search;
 
 use crate::avoidance::perception::BeamMask;
@@ -55,8 +58,8 @@ pub use config::{
 pub use io::{ControllerStats, Inputs, Outputs, RadioPayload, StepEvents};
 use mission::Mission;
 
-/// Frames one step may send: the protocol's and the mission's.
-pub const MAX_TX_PER_STEP: usize = crate::formation::MAX_SEND + 2;
+/// Frames one step may send: the protocol's, the mission's and a placement.
+pub const MAX_TX_PER_STEP: usize = crate::formation::MAX_SEND + 3;
 
 #[derive(Debug, Clone, Copy)]
 struct Teammate {
@@ -123,6 +126,8 @@ pub struct Controller<const N: usize> {
     blind_since: Instant,
     /// Blind for `blind_after` (reported).
     blind: bool,
+    /// The placement of a teammate to send with the next heartbeat (the `placement` module).
+    placement: Option<placement::Seen>,
     stalls_seen: u32,
     unreachable_told: bool,
 }
@@ -213,6 +218,7 @@ impl<const N: usize> Controller<N> {
             last_scan_at = NOT_YET;
             blind_since = NOT_YET;
             blind = false;
+            placement = None;
             stalls_seen = 0;
             unreachable_told = false;
             config = config;
@@ -439,7 +445,12 @@ impl<const N: usize> Controller<N> {
             .send
             .iter()
             .filter(|m| !(lost && matches!(m, Message::Pose(_))));
-        for message in said.chain(mission_out.send.iter()) {
+        let heartbeat = out.send.iter().any(|m| matches!(m, Message::Heartbeat(_)));
+        let placement = heartbeat.then(|| self.take_placement(now)).flatten();
+        if placement.is_some() {
+            self.stats.placements_sent = self.stats.placements_sent.saturating_add(1);
+        }
+        for message in said.chain(mission_out.send.iter()).chain(placement.iter()) {
             let mut wire = [0u8; MAX_FRAME_LEN];
             match self.link.encode(out.slot, message, &mut wire) {
                 Ok(frame) => {
@@ -574,6 +585,10 @@ impl<const N: usize> Controller<N> {
     }
 
     fn absorb(&mut self, now: Instant, frame: &Frame) {
+        if let Message::Placement(ref p) = frame.message {
+            self.take_placement_of_me(now, frame.sender, p);
+            return;
+        }
         let Some(mate) = self.teammates.get_mut(frame.sender.index()) else {
             return;
         };

@@ -40,7 +40,7 @@
 //! the ones with lasers avoid it, and its bumpers catch the rest.
 
 use super::{Controller, mission};
-use crate::avoidance::{Obstacle, ObstacleSource};
+use crate::avoidance::{Obstacle, ObstacleSource, Shape};
 use crate::config::MAX_ROBOTS;
 use crate::fastmath;
 use crate::geometry::{Pose, Vec2, norm};
@@ -117,7 +117,7 @@ impl<const N: usize> Controller<N> {
     /// The association gate's width beyond its slack: the uncertainty term within
     /// [`ASSOCIATION_CAP_M`]. A wide gate risks only taking an unknown body for a teammate, which
     /// is then still avoided where the laser sees it.
-    fn association_width_m(&self, i: usize) -> f32 {
+    pub(super) fn association_width_m(&self, i: usize) -> f32 {
         self.uncertainty_within(i, ASSOCIATION_CAP_M)
     }
 
@@ -255,6 +255,10 @@ impl<const N: usize> Controller<N> {
                 None => (o.velocity(), o.size()),
             };
             let centre = o.core_point(pose.position());
+            if matches!(o.shape(), Shape::Circle { .. }) {
+                let range = norm(centre - pose.position());
+                self.consider_placement(now, id, centre, range, scan.angle_increment, live);
+            }
             if let Ok(mate) =
                 Obstacle::circle(ObstacleSource::Teammate(id), centre, o.size().max(body))
                     .and_then(|m| m.with_velocity(velocity))

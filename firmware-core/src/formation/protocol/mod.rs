@@ -395,6 +395,8 @@ impl Protocol {
             // for the protocol through `set_halted` and `stop_route`.
             Message::Event(_) => {}
             Message::SlotClaim(_) => {}
+            // A placement is a position fix for the robot it names (`controller::placement`).
+            Message::Placement(_) => {}
         }
         // A claimant that hears its wanted id in use backs off.
         if let Some(Claim::Claiming { wanted, .. }) = self.claim

@@ -197,6 +197,43 @@ impl<const N: usize> ParticleFilter<N> {
         }
     }
 
+    /// Measurement update with a position fix: a teammate's laser saw this robot at `at`, with
+    /// standard deviation `sigma_m` (a [`protocol::Placement`] from `sender`). A fix's error is
+    /// mostly the sender's own belief error, which repeats from one fix to the next and is the
+    /// error its pose broadcasts carry too: its variance is multiplied by the count of the
+    /// sender's recent beliefs and fixes used, as in [`Self::update_teammate`].
+    ///
+    /// # Errors
+    /// [`UpdateError::InvalidSighting`]: a place beyond the coordinate range or a σ that is not
+    /// positive and finite.
+    pub fn update_position(
+        &mut self,
+        at: Vec2,
+        sigma_m: f32,
+        sender: RobotId,
+        now: Instant,
+    ) -> Result<UpdateReport, UpdateError> {
+        if !(at.x.abs() <= MAX_COORD_M
+            && at.y.abs() <= MAX_COORD_M
+            && sigma_m > 0.0
+            && sigma_m.is_finite())
+        {
+            return Err(UpdateError::InvalidSighting);
+        }
+        let mut var = sigma_m * sigma_m;
+        if self.config.teammate_error_time_s > 0.0 {
+            var *= self.count_recent(TEAMMATE_BELIEF | u16::from(sender.0), now);
+        }
+        let inv = 1.0 / var;
+        // The camera's averages (ℓ, which judges whether the belief is lost, and the recovery's)
+        // are left alone: their levels are those of sightings, and a fix surer than the cloud is
+        // wide has a lower mean likelihood however right the cloud is.
+        Ok(self.reweigh_only(|p| {
+            let (ex, ey) = (p.x - at.x, p.y - at.y);
+            (ex * ex + ey * ey) * inv
+        }))
+    }
+
     /// The update against a point landmark at `target` with position covariance `cov`.
     #[allow(clippy::too_many_arguments)]
     fn update_point(
@@ -323,6 +360,19 @@ impl<const N: usize> ParticleFilter<N> {
     /// (see [`FilterConfig::likelihood_floor`]) and renormalizes; updates the recovery and
     /// validity averages.
     fn reweigh(&mut self, mahalanobis2: impl Fn(&Particle) -> f32) -> UpdateReport {
+        let report = self.reweigh_only(mahalanobis2);
+        let likelihood = report.likelihood;
+        let c = &self.config;
+        if c.recovery_alpha_slow > 0.0 {
+            self.w_slow += c.recovery_alpha_slow * (likelihood - self.w_slow);
+            self.w_fast += c.recovery_alpha_fast * (likelihood - self.w_fast);
+        }
+        self.likelihood_ema += c.validity_likelihood_rate * (likelihood - self.likelihood_ema);
+        report
+    }
+
+    /// The reweighing of [`Self::reweigh`] alone, the averages left as they are.
+    fn reweigh_only(&mut self, mahalanobis2: impl Fn(&Particle) -> f32) -> UpdateReport {
         let floor = self.config.likelihood_floor;
         let mut sum = 0.0f32;
         for p in self.particles.iter_mut() {
@@ -331,16 +381,9 @@ impl<const N: usize> ParticleFilter<N> {
             sum += p.weight;
         }
         // Weights summed to 1 before, so the sum is the weighted mean likelihood.
-        let likelihood = sum;
         self.normalize(sum);
-        let c = &self.config;
-        if c.recovery_alpha_slow > 0.0 {
-            self.w_slow += c.recovery_alpha_slow * (likelihood - self.w_slow);
-            self.w_fast += c.recovery_alpha_fast * (likelihood - self.w_fast);
-        }
-        self.likelihood_ema += c.validity_likelihood_rate * (likelihood - self.likelihood_ema);
         UpdateReport {
-            likelihood,
+            likelihood: sum,
             effective_sample_size: self.ess,
         }
     }
@@ -416,6 +459,89 @@ mod tests {
             assert!((sum - 1.0).abs() < 1e-4, "{sum}");
             assert!(r.effective_sample_size >= 1.0 && r.effective_sample_size <= 128.0);
             assert!(r.likelihood >= f.config.likelihood_floor * 0.999 && r.likelihood <= 1.0);
+        }
+    }
+
+    mod position_fix {
+        use super::*;
+        use crate::geometry::Pose;
+        use proptest::prelude::*;
+
+        fn cloud(seed: u64, spread_m: f32) -> ParticleFilter<128> {
+            let config = crate::localization::FilterConfig {
+                teammate_error_time_s: 10.0,
+                ..crate::localization::FilterConfig::DEFAULT
+            };
+            let mut f = ParticleFilter::<128>::new_checked(config, seed).unwrap();
+            f.init_pose(Pose::new(2.0, -1.0, 0.3), spread_m, 0.05)
+                .unwrap();
+            f
+        }
+
+        fn error(f: &ParticleFilter<128>, at: Vec2) -> f32 {
+            let e = f.estimate().pose;
+            (Vec2::new(e.x, e.y) - at).norm()
+        }
+
+        proptest! {
+            /// A fix within the cloud, surer than the cloud is wide but not so sharp that no
+            /// particle lies near it, pulls the estimate toward
+            /// it, and leaves the averages that judge the camera's sightings (ℓ and the
+            /// recovery's) as they were. (A fix far beyond every particle's reach meets the
+            /// likelihood floor everywhere and moves nothing: the floor caps a misread's cost.)
+            #[test]
+            fn a_fix_pulls_the_estimate_and_leaves_the_sighting_averages(
+                seed in 0u64..1000,
+                spread in 0.2f32..1.0,
+                u in -1.0f32..1.0,
+                v in -1.0f32..1.0,
+                sharpness in 0.2f32..0.5,
+            ) {
+                let sigma = sharpness * spread;
+                let mut f = cloud(seed, spread);
+                let at = Vec2::new(2.0 + u * spread, -1.0 + v * spread);
+                let before = error(&f, at);
+                let (ema, slow, fast) = (f.likelihood_ema, f.w_slow, f.w_fast);
+                f.update_position(at, sigma, RobotId(1), Instant::ZERO).unwrap();
+                let after = error(&f, at);
+                prop_assert!(after < before.max(sigma), "{before} -> {after}");
+                prop_assert_eq!((f.likelihood_ema, f.w_slow, f.w_fast), (ema, slow, fast));
+            }
+        }
+
+        /// One sender's fixes repeat its error: within the teammate error time (on here), a
+        /// second fix from it weighs less than a first fix from another sender would.
+        #[test]
+        fn fixes_of_one_sender_count_once_per_error_time() {
+            let at = Vec2::new(2.4, -1.0);
+            let mut same = cloud(7, 0.5);
+            let mut other = cloud(7, 0.5);
+            for f in [&mut same, &mut other] {
+                f.update_position(at, 0.1, RobotId(1), Instant::ZERO)
+                    .unwrap();
+            }
+            let later = Instant::from_micros(100_000);
+            same.update_position(at, 0.1, RobotId(1), later).unwrap();
+            other.update_position(at, 0.1, RobotId(2), later).unwrap();
+            assert!(error(&same, at) > error(&other, at));
+        }
+
+        #[test]
+        fn a_fix_beyond_the_coordinates_or_without_a_sigma_is_refused() {
+            let mut f = cloud(1, 0.3);
+            let now = Instant::ZERO;
+            for (at, sigma) in [
+                (Vec2::new(f32::NAN, 0.0), 0.1),
+                (Vec2::new(MAX_COORD_M * 2.0, 0.0), 0.1),
+                (Vec2::new(0.0, 0.0), 0.0),
+                (Vec2::new(0.0, 0.0), f32::INFINITY),
+                (Vec2::new(0.0, 0.0), f32::NAN),
+            ] {
+                assert_eq!(
+                    f.update_position(at, sigma, RobotId(1), now),
+                    Err(UpdateError::InvalidSighting)
+                );
+            }
         }
     }
 }
