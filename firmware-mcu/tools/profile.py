@@ -11,7 +11,8 @@ so the inlined frames are what tell where the time goes).
 
 Prints the functions by self instructions (innermost inlined frame) and by inclusive
 instructions within inlined code (each frame of the inline stack), and the source lines with the
-most instructions.
+most instructions. `--asm` adds the disassembly of every executed instruction, each with its count
+(gaps marked), to read what a hot line compiled to.
 """
 import argparse
 import collections
@@ -41,6 +42,8 @@ def main():
     ap.add_argument("--window", action="store_true",
                     help="count only between profile_start and profile_stop")
     ap.add_argument("--top", type=int, default=40)
+    ap.add_argument("--asm", action="store_true",
+                    help="also print the executed instructions of the disassembly with counts")
     ap.add_argument("--callers", action="append", default=[],
                     help="also list the call sites of functions whose name starts with this")
     args = ap.parse_args()
@@ -137,6 +140,22 @@ def main():
     print("\n== hottest lines ==")
     for f, n in lines.most_common(args.top):
         print(f"{n:>10} {100 * n / total:5.1f}%  {f}")
+    if args.asm:
+        print("\n== executed instructions ==")
+        dis = subprocess.run(["llvm-objdump", "-d", "--no-show-raw-insn", args.elf],
+                             capture_output=True, text=True, check=True).stdout
+        previous = None
+        for line in dis.splitlines():
+            m = re.match(r"^\s*([0-9a-f]+):\s*(.*)$", line)
+            if not m:
+                continue
+            a = int(m.group(1), 16)
+            if a not in counts:
+                continue
+            if previous is not None and a - previous > 4:
+                print("           ...")
+            previous = a
+            print(f"{counts[a]:>10}  {a:08x}  {m.group(2)}")
 
 
 def clean(name):

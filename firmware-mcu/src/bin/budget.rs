@@ -193,7 +193,7 @@ fn filter(c: &Counter, j: &mut Json) -> bool {
     for _ in 0..rounds {
         let _ = f.init_pose(truth, 0.5, 0.2);
         let _ = f.update_landmark(&s, &map, now);
-        let (n, out) = c.count(|| f.resample_if_needed());
+        let (n, out) = phase("resample", || c.count(|| f.resample_if_needed()));
         if !out.resampled {
             return false;
         }

@@ -136,48 +136,63 @@ impl<const N: usize> ParticleFilter<N> {
         }
     }
 
-    /// Systematic resampling in place: count each particle's copies, then copy the particles
-    /// with more than one into the slots of those with none. O(N), no scratch: once the
-    /// cumulative sum has passed a particle, its weight field holds its count of copies (as
-    /// the bits of the f32, an integer), and every weight is set to 1/N at the end.
+    /// Systematic resampling in place, no scratch, two passes. The first walks the cumulative
+    /// weights once and counts each particle's copies; those with none are holes, those with
+    /// more owe the extra copies. Both kinds are chained through their weight fields (as the
+    /// bits of the f32: a hole holds the hole before it; an owing particle its count and the
+    /// owing particle before it), and a particle with one copy gets its final weight 1/N. The
+    /// second follows both chains from the last, copying into each hole the next copy owed.
+    ///
+    /// There are exactly as many holes as extra copies, so pairing them from the last is
+    /// pairing them from the first: each particle's extra copies, particle by particle, into the
+    /// holes in order, what the reference (a table of counts, in the tests) does.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // the reference's NaN behaviour, below
     fn resample_systematic(&mut self) {
+        /// The end of a chain: no particle has this index.
+        const END: u32 = 0xffff;
+        const { assert!(N < END as usize, "a particle's index fits a chain's link") };
         let step = 1.0 / N as f32;
         let mut pointer = self.rng.uniform() * step;
-        let mut cumulative = self.particles[0].weight;
-        let mut i = 0usize;
-        let mut copies = 0u32;
-        for _ in 0..N {
-            while pointer > cumulative && i + 1 < N {
-                self.particles[i].weight = f32::from_bits(copies);
-                copies = 0;
-                i += 1;
-                cumulative += self.particles[i].weight;
+        // The pointers past the other particles' sum all fall on the last one.
+        let Some(last) = self.particles.last_mut() else {
+            return;
+        };
+        last.weight = f32::INFINITY;
+        let mut cumulative = 0.0f32;
+        let mut left = N as u32; // pointers not yet placed
+        let mut last_hole = END;
+        let mut last_owing = END;
+        for (i, p) in self.particles.iter_mut().enumerate() {
+            cumulative += p.weight;
+            let mut copies = 0u32;
+            // `!(>)`, not `<=`: a pointer stops at a NaN sum, as the reference's advance does.
+            while left > copies && !(pointer > cumulative) {
+                copies += 1;
+                pointer += step;
             }
-            copies += 1;
-            pointer += step;
+            left -= copies;
+            p.weight = match copies {
+                0 => f32::from_bits(core::mem::replace(&mut last_hole, i as u32)),
+                1 => step,
+                _ => f32::from_bits(copies | core::mem::replace(&mut last_owing, i as u32) << 16),
+            };
         }
-        self.particles[i].weight = f32::from_bits(copies);
-        for p in self.particles.iter_mut().skip(i + 1) {
-            p.weight = f32::from_bits(0);
-        }
-        let mut hole = 0usize;
-        for src in 0..N {
-            let copies = self.particles[src].weight.to_bits();
-            for _ in 1..copies {
-                while hole < N && self.particles[hole].weight.to_bits() != 0 {
-                    hole += 1;
-                }
-                if hole >= N {
+        let mut hole = last_hole as usize;
+        let mut owing = last_owing as usize;
+        while let Some(p) = self.particles.get_mut(owing) {
+            let chain = p.weight.to_bits();
+            p.weight = step;
+            let from = *p;
+            owing = (chain >> 16) as usize;
+            let mut extra = (chain & END) - 1;
+            while extra > 0 {
+                let Some(slot) = self.particles.get_mut(hole) else {
                     break;
-                }
-                self.particles[hole] = self.particles[src];
-                self.particles[hole].weight = f32::from_bits(1); // filled: one copy
-                hole += 1;
+                };
+                hole = slot.weight.to_bits() as usize;
+                *slot = from;
+                extra -= 1;
             }
-        }
-        let w = 1.0 / N as f32;
-        for p in self.particles.iter_mut() {
-            p.weight = w;
         }
     }
 }
@@ -224,17 +239,23 @@ mod tests {
 
     proptest! {
         /// Counting the copies in the weights resamples exactly as a table of counts does,
-        /// whatever the weights (zeros and one dominant particle included).
+        /// whatever the weights: zeros and one dominant particle, sums off 1 either way (the
+        /// last pointers past the sum, or the last particles past the pointers), and a NaN.
         #[test]
         fn resampling_in_place_matches_the_table_of_counts(
             raw in proptest::collection::vec(prop_oneof![Just(0.0f32), 0.0f32..1.0, Just(50.0)], 64),
+            scale in prop_oneof![Just(1.0f32), 0.25f32..4.0],
+            nan_at in proptest::option::weighted(0.1, 0usize..64),
             seed in 0u64..1000,
         ) {
             let mut f = ParticleFilter::<64>::new(seed);
             let total: f32 = raw.iter().sum::<f32>() + 1e-3;
             for (i, p) in f.particles.iter_mut().enumerate() {
                 p.x = i as f32;
-                p.weight = (raw[i] + 1e-3 / 64.0) / total;
+                p.weight = (raw[i] + 1e-3 / 64.0) / total * scale;
+            }
+            if let Some(i) = nan_at {
+                f.particles[i].weight = f32::NAN;
             }
             let mut reference = f.clone();
             f.resample_systematic();
