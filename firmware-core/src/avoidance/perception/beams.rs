@@ -93,19 +93,24 @@ pub(super) struct Beam {
 
 impl Iterator for Beams<'_> {
     type Item = Beam;
+    // Inlined into its loops: the recurrence's state then stays in registers.
+    #[inline(always)]
     fn next(&mut self) -> Option<Beam> {
         let r = self.mask.range(self.scan, self.k)?;
         self.k += 1;
         let dir = self.dir;
         let (c, s) = self.step;
         self.dir = Vec2::new(c * dir.x - s * dir.y, s * dir.x + c * dir.y);
-        if !r.is_finite() || r < 0.0 {
+        let finite = r.is_finite();
+        if !(finite && r >= 0.0) {
             self.invalid += 1;
         }
-        let hit = r.is_finite() && r >= self.min_range && r < self.scan.max_range;
+        let hit = finite && r >= self.min_range && r < self.scan.max_range;
+        let t = if hit { r } else { 0.0 };
+        // Component by component: nalgebra's `dir * t` is a loop through memory at opt-level s.
         Some(Beam {
             range: hit.then_some(r),
-            point: self.origin + dir * if hit { r } else { 0.0 },
+            point: Vec2::new(self.origin.x + dir.x * t, self.origin.y + dir.y * t),
         })
     }
 }
