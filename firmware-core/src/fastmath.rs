@@ -77,9 +77,16 @@ fn sin_cos_outside(x: f32) -> (f32, f32) {
 ///
 /// Out of line: inlined, its operand's trip through the fixed register s15 costs moves and
 /// spills at each of its many call sites, more flash than the calls (check.py's `flash_bytes`)
-/// and no fewer instructions a step.
+/// and no fewer instructions a step. Loops over particles take [`sqrt_inline`].
 #[inline(never)]
 pub fn sqrt(x: f32) -> f32 {
+    sqrt_inline(x)
+}
+
+/// [`sqrt`] inlined, for the loops over every particle, where a call per particle costs more
+/// than the copy (check.py's `filter_update_range_only`).
+#[inline(always)]
+pub fn sqrt_inline(x: f32) -> f32 {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     {
         vsqrt(x)

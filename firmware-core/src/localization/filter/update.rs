@@ -300,7 +300,7 @@ impl<const N: usize> ParticleFilter<N> {
                     let ex = tx - p.x;
                     let ey = ty - p.y;
                     let d2 = fastmath::max(ex * ex + ey * ey, 1e-6);
-                    let innovation = range - fastmath::sqrt(d2);
+                    let innovation = range - fastmath::sqrt_inline(d2);
                     let q = cov.xx * ex * ex + 2.0 * cov.xy * ex * ey + cov.yy * ey * ey;
                     innovation * innovation * d2 / (var_r * d2 + q)
                 })
