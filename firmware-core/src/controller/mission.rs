@@ -44,7 +44,7 @@ use crate::sensors::RangeScan;
 use protocol::{Coord, EventKind, Frame, Length, Message, RobotId, Role, Shape};
 
 /// Scans in a row that must show the same narrow passage before the team is told.
-const CONFIRM_SCANS: u8 = 3;
+pub const CONFIRM_SCANS: u8 = 3;
 /// Sightings of a passage within this of each other are the same passage, metres.
 const CONFIRM_RADIUS_M: f32 = 0.5;
 /// The laser must face within this of the direction of travel, radians (its field covers the way).
