@@ -101,7 +101,31 @@ fn check_flags(command: &Command) -> Result<(), String> {
     Ok(())
 }
 
+/// The exit status of a process ended by SIGPIPE (128 + 13), what a shell shows for any Unix tool
+/// whose reader went away.
+const CLOSED_STDOUT_STATUS: i32 = 141;
+
+/// `host-sim ... | head`: a reader that stops early is a normal end, not a crash. Rust ignores
+/// SIGPIPE, so `println!` to the closed pipe panics; this ends the run quietly instead, with the
+/// status the signal would have given. Any other panic is reported as before.
+fn end_quietly_when_stdout_closes() {
+    let report = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let payload = info.payload();
+        let message = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(CLOSED_STDOUT_STATUS);
+        }
+        report(info);
+    }));
+}
+
 fn main() -> std::process::ExitCode {
+    end_quietly_when_stdout_closes();
     // Negative numbers are values, so that `--seconds -1` meets its flag's range check rather
     // than being taken for an unknown flag.
     let mut cli = Cli::command();

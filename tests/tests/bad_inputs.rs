@@ -488,3 +488,24 @@ fn every_column_of_a_dataset_row_refuses_nan_infinity_and_huge_values_naming_its
         "{checked} single-value changes of the corpus's valid dataset, all refused by file and line"
     );
 }
+
+/// `host-sim ... | head`: a reader that closes stdout early ends the run quietly, with the status
+/// of SIGPIPE, as for any Unix tool; not with a panic and its backtrace.
+#[test]
+fn a_closed_stdout_ends_the_run_quietly() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/circle50.toml");
+    let mut child = Command::new(host_sim())
+        .arg("check")
+        .arg(&scene)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("host-sim runs");
+    // The reader goes away before the run has written anything.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("it ends");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(141), "{stderr}");
+}
