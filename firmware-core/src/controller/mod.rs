@@ -118,7 +118,8 @@ pub struct Controller<const N: usize> {
     // Avoidance state (the `obstacles`, `contact` and `drive` modules).
     tracker: Tracker,
     contact: contact::ContactState,
-    /// This robot's worst-axis position σ, metres, from its last estimate.
+    /// This robot's worst-axis position σ, metres, from its last estimate; infinite when its
+    /// code says "unknown" (the code's largest value is no measurement).
     sigma_me: f32,
     /// When the last laser scan came, or [`NOT_YET`].
     last_scan_at: Instant,
@@ -358,7 +359,7 @@ impl<const N: usize> Controller<N> {
         self.receive(now, inputs.frames, &mut inbox);
         let (estimate, validity, uncertainty) = self.localize(now, inputs);
         // Avoidance: this robot's σ, and the teammates its camera sees.
-        self.sigma_me = uncertainty.sigma_x.m().max(uncertainty.sigma_y.m());
+        self.sigma_me = obstacles::worst_sigma_m(&uncertainty);
         if let Some(sightings) = inputs.sightings {
             self.see_teammates(now, estimate, sightings);
         }

@@ -65,6 +65,17 @@ pub(super) const ASSOCIATION_CAP_M: f32 = 0.5;
 const TEAMMATE_STRAY_M_S: f32 = 0.2;
 const TEAMMATE_STRAY_MAX_M: f32 = 0.3;
 
+/// A broadcast uncertainty's worst-axis σ, metres; infinite when its code says "unknown" (the
+/// code's largest value is no measurement). Codes are monotone in σ.
+pub(super) fn worst_sigma_m(u: &protocol::PoseUncertainty) -> f32 {
+    let worst = u.sigma_x.code().max(u.sigma_y.code());
+    if worst == protocol::Sigma::UNKNOWN.code() {
+        f32::INFINITY
+    } else {
+        protocol::Sigma::from_code(worst).m()
+    }
+}
+
 impl<const N: usize> Controller<N> {
     /// A teammate's body radius, from its heartbeat (frame v2 carries it, rounded up): the one
     /// place that reads it.
@@ -128,7 +139,8 @@ impl<const N: usize> Controller<N> {
     /// measures, however large the robots say it is.
     pub(super) fn touch_gate_m(&self, i: usize) -> f32 {
         // Uncapped, `uncertainty_within` is infinite for a teammate that has not said its σ
-        // (and for a NaN σ of this robot, which `min` passes over): those fall to the cap.
+        // and for this robot's own unknown σ (and NaN for a NaN σ, which `min` passes over):
+        // those fall to the cap.
         let gate = self.uncertainty_within(i, f32::INFINITY);
         if gate.is_finite() {
             gate.max(ASSOCIATION_CAP_M)
@@ -493,6 +505,34 @@ impl<const N: usize> Controller<N> {
             };
             if let Ok(o) = Obstacle::from_heartbeat(id, &hb, radius, age) {
                 let _ = self.obstacles.push_nearest(o, me);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::worst_sigma_m;
+    use protocol::{Correlation, PoseUncertainty, Sigma};
+
+    #[test]
+    fn an_unknown_sigma_is_infinite_and_a_known_one_is_the_worse_axis() {
+        let u = |x: u8, y: u8| PoseUncertainty {
+            sigma_x: Sigma::from_code(x),
+            sigma_y: Sigma::from_code(y),
+            rho: Correlation::ZERO,
+        };
+        for code in 0..=255u8 {
+            let known = code != Sigma::UNKNOWN.code();
+            let got = worst_sigma_m(&u(code, 0));
+            assert_eq!(got.is_finite(), known, "code {code}");
+            assert_eq!(
+                worst_sigma_m(&u(0, code)).to_bits(),
+                got.to_bits(),
+                "code {code}"
+            );
+            if known {
+                assert_eq!(got, Sigma::from_code(code).m());
             }
         }
     }
