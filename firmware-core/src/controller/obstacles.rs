@@ -99,7 +99,7 @@ impl<const N: usize> Controller<N> {
     /// A teammate's position σ, metres: the worst-axis σ of its latest heartbeat, else of the
     /// covariance it last broadcast with its pose; `None` when it has said it does not know, or
     /// nothing.
-    fn teammate_sigma(&self, i: usize) -> Option<f32> {
+    pub(super) fn teammate_sigma(&self, i: usize) -> Option<f32> {
         let mate = self.teammates.get(i)?;
         if let Some((hb, _)) = mate.heartbeat {
             return (hb.sigma != protocol::Sigma::UNKNOWN).then(|| hb.sigma.m());

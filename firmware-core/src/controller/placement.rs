@@ -104,18 +104,10 @@ impl<const N: usize> Controller<N> {
         }
     }
 
-    /// How unsure teammate `id` says it is: its broadcast σ, infinite if it has not said.
+    /// How unsure teammate `id` says it is ([`Self::teammate_sigma`]), infinite if it has not
+    /// said.
     fn teammate_need(&self, id: RobotId) -> f32 {
-        self.teammates
-            .get(id.index())
-            .and_then(|m| m.heartbeat)
-            .map_or(f32::INFINITY, |(hb, _)| {
-                if hb.sigma == Sigma::UNKNOWN {
-                    f32::INFINITY
-                } else {
-                    hb.sigma.m()
-                }
-            })
+        self.teammate_sigma(id.index()).unwrap_or(f32::INFINITY)
     }
 
     /// The placement to send with a heartbeat at `now`, its σ grown by the teammate's top speed
