@@ -494,17 +494,18 @@ fn every_column_of_a_dataset_row_refuses_nan_infinity_and_huge_values_naming_its
 #[test]
 fn a_closed_stdout_ends_the_run_quietly() {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/circle50.toml");
-    let mut child = Command::new(host_sim())
+    // The reader is gone before the run starts (closed here, not after the spawn: a run that
+    // wrote first would fill the pipe's buffer and end well, and the test would race it).
+    let (reader, writer) = std::io::pipe().expect("a pipe");
+    drop(reader);
+    let out = Command::new(host_sim())
         .arg("check")
         .arg(&scene)
         .stdin(Stdio::null())
-        .stdout(Stdio::piped())
+        .stdout(writer)
         .stderr(Stdio::piped())
-        .spawn()
+        .output()
         .expect("host-sim runs");
-    // The reader goes away before the run has written anything.
-    drop(child.stdout.take());
-    let out = child.wait_with_output().expect("it ends");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert_eq!(out.status.code(), Some(141), "{stderr}");
