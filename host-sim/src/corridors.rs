@@ -54,6 +54,9 @@ pub struct Args {
     /// Output folder: the scenes' TOML (`scenes/`) and `corridors.json`.
     #[arg(long, default_value = "out/corridors")]
     pub out: PathBuf,
+    /// Also write `corridors.json` here (the pinned figures: `host-sim/expected/corridors.json`).
+    #[arg(long, value_name = "FILE")]
+    pub figures: Option<PathBuf>,
     /// Only write the scenes, do not run them.
     #[arg(long)]
     pub scenes_only: bool,
@@ -507,7 +510,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "seeds": seeds,
         "rows": rows,
     }))? + "\n";
-    std::fs::write(args.out.join("corridors.json"), json)?;
+    std::fs::write(args.out.join("corridors.json"), &json)?;
+    if let Some(path) = &args.figures {
+        std::fs::write(path, &json).with_context(|| format!("cannot write {}", path.display()))?;
+    }
     print!("{}", table(&rows));
     let met = rows.iter().filter(|r| r.met).count();
     println!(
