@@ -16,6 +16,7 @@
 //! and the data missing is a failure. With neither set, the workspace's
 //! `../shared/data/mrclam/dataset6`, skipped, saying so, when it is absent.
 
+use firmware_core::localization::FilterConfig;
 use host_sim::mrclam::{self, Mode, ReplayConfig, ReplayResult, Span};
 use serde_json::Value;
 use std::path::PathBuf;
@@ -77,7 +78,7 @@ fn defaults(mode: Mode, seed: u64) -> ReplayConfig {
         raw_range: false,
         learn_range_scale: true,
         command_delay_us: 0,
-        teammate_error_time_s: 0.0,
+        teammate_error_time_s: FilterConfig::DEFAULT.teammate_error_time_s,
         calibration: mrclam::Odometry::Raw.calibration(),
         trace: false,
     }
@@ -122,20 +123,41 @@ fn mrclam_figures_are_the_checked_in_ones() {
         "the headline is the firmware's count"
     );
     assert_eq!(expected["odometry"], "raw");
-    assert_eq!(expected["teammate_error_time_s"], 0.0);
-    // The odometry calibration is on by default only if it scores better on the held-out half.
-    let alternatives = expected["alternatives"].as_array().expect("alternatives");
-    let held_out = |name: &str| {
-        alternatives
-            .iter()
-            .find(|a| a["name"].as_str().is_some_and(|n| n.starts_with(name)))
-            .and_then(|a| a["score_second_half"].as_f64())
-            .unwrap_or_else(|| panic!("no alternative {name:?} scored on the second half"))
-    };
-    assert!(
-        held_out("distance and turn scales learned") >= held_out("the defaults"),
-        "calibrating the odometry scores better on the second half: it must be the default"
+    let default_tau = FilterConfig::DEFAULT.teammate_error_time_s;
+    assert_eq!(expected["teammate_error_time_s"], f64::from(default_tau));
+    // The teammate error time's default is the measured persistence of broadcast errors.
+    let measured = expected["teammate_error_time"]["tau_s"]
+        .as_f64()
+        .expect("teammate_error_time.tau_s");
+    assert_eq!(
+        f64::from(default_tau),
+        measured.round(),
+        "FilterConfig::DEFAULT.teammate_error_time_s is not the measured τ, rounded"
     );
+    // The rule of the choices: an alternative that scores better on the first half, where
+    // choices are made, and no worse on the held-out second half, must be the default. (512
+    // particles is not a choice: the firmware ships 128.)
+    let alternatives = expected["alternatives"].as_array().expect("alternatives");
+    let score = |a: &Value, key: &str| {
+        a[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("alternative {} has no {key}", a["name"]))
+    };
+    let chosen = alternatives
+        .iter()
+        .find(|a| a["name"] == "the defaults")
+        .expect("the defaults among the alternatives");
+    for a in alternatives {
+        let name = a["name"].as_str().unwrap_or("?");
+        if name == "the defaults" || name.starts_with("512 particles") {
+            continue;
+        }
+        assert!(
+            !(score(a, "score") < score(chosen, "score")
+                && score(a, "score_second_half") <= score(chosen, "score_second_half")),
+            "{name} scores better on both halves than the defaults: it must be the default"
+        );
+    }
     let seed = expected["seeds"][0].as_u64().expect("seeds");
     let vicon = mrclam::measure_residuals(&data, Span::Whole, false);
     let runs = mrclam::replay_seeds(&data, &defaults(Mode::Paper, seed), &[seed]).expect("replay");

@@ -5,9 +5,11 @@
 //! - an Aibo that sees nothing (its camera's field of view a hair) walks past a Pioneer on its
 //!   odometry alone (the simulator's default odometry noise, which the filter's motion model
 //!   assumes), over a family of passes (sides, distances, seeds): with the Pioneer's laser
-//!   its estimate stays within the association gate's cap of the truth and at most half as far
-//!   off as with the same Pioneer without a laser (no placements possible), which is the
-//!   control.
+//!   its estimate stays within the association gate's cap of the truth in every pass, and over
+//!   the family is at most half as far off as with the same Pioneer without a laser (no
+//!   placements possible), which is the control. The control is compared over the family, not
+//!   pass by pass: dead reckoning alone is sometimes lucky, and a lucky control says nothing of
+//!   the placements.
 
 use host_sim::scenario::Scenario;
 use host_sim::sim::Simulation;
@@ -75,6 +77,7 @@ const ASSOCIATION_CAP_M: f64 = 0.5;
 fn a_robot_that_sees_nothing_is_kept_placed_by_a_teammates_laser() {
     let mut report = Vec::new();
     let mut cases = 0;
+    let (mut sum_with, mut sum_without) = (0.0, 0.0);
     for (k, (side, offset)) in [(1.0, 1.0), (-1.0, 1.0), (1.0, 1.6), (-1.0, 2.2)]
         .into_iter()
         .enumerate()
@@ -88,13 +91,22 @@ fn a_robot_that_sees_nothing_is_kept_placed_by_a_teammates_laser() {
                 "{side:+} {offset} seed {seed}: {with:.2} m ({used} placements) vs {without:.2} m"
             ));
             assert!(
-                with < ASSOCIATION_CAP_M && with <= 0.5 * without,
-                "placed {with:.2} m off, unplaced {without:.2} m:\n{}",
+                with < ASSOCIATION_CAP_M && used > 0,
+                "placed {with:.2} m off ({used} placements used):\n{}",
                 report.join("\n")
             );
+            sum_with += with;
+            sum_without += without;
             cases += 1;
         }
     }
     assert_eq!(cases, 12);
+    assert!(
+        sum_with <= 0.5 * sum_without,
+        "placed {:.3} m off on average, unplaced {:.3} m:\n{}",
+        sum_with / 12.0,
+        sum_without / 12.0,
+        report.join("\n")
+    );
     eprintln!("{}", report.join("\n"));
 }

@@ -124,13 +124,11 @@ pub struct FilterConfig {
     ///
     /// [`UpdateError::StaleBelief`]: crate::localization::UpdateError::StaleBelief
     pub teammate_max_age_s: f32,
-    /// The correlation time τ of a teammate's belief error, seconds; 0 (the default) turns the
-    /// correction off.
+    /// The correlation time τ of a teammate's belief error, seconds; 0 turns the correction off.
     ///
     /// Eq. 4 treats every sighting as independent evidence, but a teammate's error is not
-    /// independent from one sighting to the next: its belief is off by much the same offset for
-    /// tens of seconds (on MRCLAM, the broadcasting robots' error autocorrelation is 0.74 to
-    /// 0.81 at 10 s, 0.44 to 0.61 at 20 s). k sightings of one teammate within that time, each
+    /// independent from one sighting to the next: its belief is off by much the same offset
+    /// until it gets a fix of its own. k sightings of one teammate within that time, each
     /// with its covariance Σ, would together be trusted as Σ/k when they are worth Σ. So the
     /// filter counts, per teammate, its recent sightings with the hyperbolic weight
     /// `τ / (τ + Δt)` of a sighting Δt seconds old, and multiplies the teammate's covariance
@@ -142,6 +140,11 @@ pub struct FilterConfig {
     /// [`RECENT_TARGETS`] targets, teammates and the camera's targets
     /// ([`SensorNoise::correlation_time_s`]) in one table; a sighting of another one takes the
     /// entry with the smallest count.
+    ///
+    /// The default is a measurement: how long the broadcast errors of MRCLAM's independent
+    /// robots persist against Vicon, the model `ρ τ / (τ + Δt)` fitted to their
+    /// autocorrelation, rounded to whole seconds (`host-sim mrclam` writes it, as
+    /// `teammate_error_time` in `host-sim/expected/mrclam.json`, and a test compares the two).
     ///
     /// [`RECENT_TARGETS`]: crate::localization::RECENT_TARGETS
     pub teammate_error_time_s: f32,
@@ -224,7 +227,7 @@ impl FilterConfig {
         bounds: Bounds::new(-10.0, -10.0, 10.0, 10.0),
         teammate_speed_m_s: 0.5,
         teammate_max_age_s: 5.0,
-        teammate_error_time_s: 0.0,
+        teammate_error_time_s: 9.0,
         summary_sigma_floor_m: 0.05,
         validity_sigma_m: 0.2,
         validity_horizon_s: 10.0,

@@ -34,10 +34,12 @@
 //! given over the whole run and over each half of it ([`Span`]).
 
 use anyhow::Context;
+use firmware_core::localization::FilterConfig;
 
 mod data;
 mod model;
 mod odometer;
+pub mod persistence;
 mod replay;
 mod report;
 mod residuals;
@@ -92,8 +94,9 @@ pub struct Args {
     #[arg(long, value_enum, default_value_t = Odometry::Raw)]
     pub odometry: Odometry,
     /// The correlation time of a teammate's belief error, seconds
-    /// (`FilterConfig::teammate_error_time_s`; 0, off, by default).
-    #[arg(long, default_value_t = 0.0)]
+    /// (`FilterConfig::teammate_error_time_s`, whose default is measured by this command; 0
+    /// turns it off).
+    #[arg(long, default_value_t = FilterConfig::DEFAULT.teammate_error_time_s)]
     pub teammate_error_time_s: f32,
     /// Print the odometry's and cameras' residuals against Vicon instead of replaying, over
     /// the whole run and each half: the measurements the replay's noise model is built from.
@@ -276,32 +279,51 @@ fn write_readme(path: &std::path::Path, figures: &serde_json::Value) -> anyhow::
     README.update(path, &readme_tables(figures)?).map(drop)
 }
 
+/// How long the independent robots' broadcast errors persist ([`persistence`]), pooled over
+/// both modes' runs of every seed: the correlation by lag bin and the fitted (ρ, τ).
+fn persistence_json(runs: &[Vec<ReplayResult>]) -> serde_json::Value {
+    let mut sums = [persistence::LagSums::default(); persistence::LAG_BINS_S.len()];
+    for r in runs.iter().flatten() {
+        for (total, s) in sums.iter_mut().zip(&r.broadcast_error_sums) {
+            total.add(s);
+        }
+    }
+    let (rho, tau) = persistence::fit(&sums);
+    serde_json::json!({
+        "measured_on": "the independent robots' broadcasts, first half, against Vicon",
+        "lag_bins_s": persistence::LAG_BINS_S,
+        "correlation": sums.iter().map(|s| round4(s.correlation())).collect::<Vec<_>>(),
+        "pairs": sums.iter().map(persistence::LagSums::pairs).collect::<Vec<_>>(),
+        "rho": round4(rho),
+        "tau_s": round4(tau),
+    })
+}
+
 /// The figures over `--seeds` seeds: the configuration the arguments give, and with
 /// `--compare` the alternatives, each scored on the first half ([`choice_score`]).
 fn many_seeds(args: &Args, data: &Dataset) -> anyhow::Result<serde_json::Value> {
     let seeds: Vec<u64> = (args.seed..args.seed + args.seeds.max(1)).collect();
     let vicon = measure_residuals(data, Span::Whole, args.raw_range);
     let base = config_of(args, Mode::Paper);
-    let default = seeds_json(
-        &replay_seeds(
-            data,
-            &ReplayConfig {
-                trace: false,
-                ..base
-            },
-            &seeds,
-        )?,
-        &vicon,
-    );
+    let default_runs = replay_seeds(
+        data,
+        &ReplayConfig {
+            trace: false,
+            ..base
+        },
+        &seeds,
+    )?;
+    let default = seeds_json(&default_runs, &vicon);
+    let persistence = persistence_json(&default_runs);
     let mut alternatives = Vec::new();
     let mut learned_factors = None;
     if args.compare {
         let mut candidates: Vec<(String, ReplayConfig)> = vec![
             ("the defaults".into(), base),
             (
-                "teammate error time 10 s (`--teammate-error-time-s 10`)".into(),
+                "teammate error time off (`--teammate-error-time-s 0`)".into(),
                 ReplayConfig {
-                    teammate_error_time_s: 10.0,
+                    teammate_error_time_s: 0.0,
                     ..base
                 },
             ),
@@ -370,6 +392,7 @@ fn many_seeds(args: &Args, data: &Dataset) -> anyhow::Result<serde_json::Value> 
         "evaluation": EVALUATION,
         "targets_m": TARGETS,
         "default": default,
+        "teammate_error_time": persistence,
         "alternatives": alternatives,
     });
     if let (Some(o), serde_json::Value::Object(s)) = (out.as_object_mut(), settings(args)) {

@@ -4,6 +4,7 @@
 use super::data::{Dataset, depth_to_range};
 use super::model::filter_config;
 use super::odometer::Odometer;
+use super::persistence::{self, ErrorSeries, LagSums};
 use super::score::{Figures, Score, Span};
 use super::truth::truth_at;
 use super::{INDEPENDENT, ROBOTS};
@@ -155,6 +156,9 @@ pub struct ReplayResult {
     pub frames_accepted: u32,
     /// Every robot at every scored tick, if [`ReplayConfig::trace`] asked for it.
     pub trace: Vec<TraceRow>,
+    /// The persistence of the independent robots' broadcast errors over the first half, by
+    /// [`persistence::LAG_BINS_S`] (to pool over seeds).
+    pub broadcast_error_sums: [LagSums; persistence::LAG_BINS_S.len()],
 }
 
 impl ReplayResult {
@@ -295,6 +299,8 @@ struct Member<'a, const N: usize> {
     used: usize,
     resamples: usize,
     injected: usize,
+    /// Its broadcasts' errors against Vicon in the first half (independent robots only).
+    broadcast_errors: ErrorSeries,
 }
 
 impl<const N: usize> Member<'_, N> {
@@ -314,6 +320,8 @@ struct Team<'a, const N: usize> {
     frames_accepted: u32,
     trace: Vec<TraceRow>,
     wire: [u8; protocol::MAX_FRAME_LEN],
+    /// The middle of the run, µs.
+    half_us: i64,
 }
 
 impl<'a, const N: usize> Team<'a, N> {
@@ -344,6 +352,7 @@ impl<'a, const N: usize> Team<'a, N> {
                 used: 0,
                 resamples: 0,
                 injected: 0,
+                broadcast_errors: Vec::new(),
             });
         }
         Ok(Self {
@@ -353,6 +362,7 @@ impl<'a, const N: usize> Team<'a, N> {
             frames_accepted: 0,
             trace: Vec::new(),
             wire: [0; protocol::MAX_FRAME_LEN],
+            half_us: t_end / 2,
         })
     }
 
@@ -398,7 +408,16 @@ impl<'a, const N: usize> Team<'a, N> {
         let now = Instant::from_micros(t);
         let m = &mut self.members[i];
         m.predict(t)?;
-        let message = Message::Pose(m.filter.summary(now).to_broadcast(Alpha::ZERO)?);
+        let summary = m.filter.summary(now);
+        if INDEPENDENT[i]
+            && t < self.half_us
+            && let Some((x, y, _)) = truth_at(&self.data.robots[i].groundtruth, t)
+        {
+            let p = summary.pose;
+            m.broadcast_errors
+                .push((t, f64::from(p.x) - x, f64::from(p.y) - y));
+        }
+        let message = Message::Pose(summary.to_broadcast(Alpha::ZERO)?);
         let slot = Slot((t / SLOT_US) as u32);
         let frame = m.link.encode(slot, &message, &mut self.wire)?.to_vec();
         for j in (0..ROBOTS).filter(|&j| j != i) {
@@ -474,6 +493,15 @@ impl<'a, const N: usize> Team<'a, N> {
     }
 
     fn result(self) -> ReplayResult {
+        let mut broadcast_error_sums = [LagSums::default(); persistence::LAG_BINS_S.len()];
+        for m in &self.members {
+            for (total, s) in broadcast_error_sums
+                .iter_mut()
+                .zip(persistence::lag_sums(&m.broadcast_errors))
+            {
+                total.add(&s);
+            }
+        }
         let robots = self
             .members
             .iter()
@@ -496,6 +524,7 @@ impl<'a, const N: usize> Team<'a, N> {
             robots,
             frames_accepted: self.frames_accepted,
             trace: self.trace,
+            broadcast_error_sums,
         }
     }
 }

@@ -372,8 +372,8 @@ pub fn readme_tables(figures: &Value) -> anyhow::Result<String> {
         out.push_str(
             "\nThe choices (means over the seeds; the score is the mean of the four figures over \
              their targets, lower is better): the figures and score of the first half, where \
-             choices are made, and the score of the second. The odometry calibration is on by \
-             default only if it scores better on the second half (issue 16).\n\n\
+             choices are made, and the score of the second. An alternative that scores better on \
+             the first half and no worse on the held-out second is the default (issue 16).\n\n\
              | configuration | robot 1 | robot 2 | paper mode | every teammate | score | second half's score |\n\
              | --- | ---: | ---: | ---: | ---: | ---: | ---: |\n",
         );

@@ -554,8 +554,7 @@ fn camera(rs: &[Residual]) -> Camera {
 }
 
 /// The correlation model `ρ τ / (τ + Δt)` fitted by least squares, weighted by pairs, to the
-/// mean of the range and bearing correlations at each lag bin's centre: τ searched over 0.1 s
-/// steps from 0.1 to 100 s, ρ in closed form for each.
+/// mean of the range and bearing correlations at each lag bin's centre ([`fit_hyperbolic`]).
 pub fn fit_correlation(bins: &[(f64, f64, usize)]) -> (f64, f64) {
     let points: Vec<(f64, f64, f64)> = LAG_BINS_S
         .iter()
@@ -563,8 +562,15 @@ pub fn fit_correlation(bins: &[(f64, f64, usize)]) -> (f64, f64) {
         .filter(|(_, b)| b.0.is_finite() && b.1.is_finite() && b.2 > 0)
         .map(|(&(lo, hi), b)| (0.5 * (lo + hi), 0.5 * (b.0 + b.1), b.2 as f64))
         .collect();
+    fit_hyperbolic(&points, 100.0)
+}
+
+/// (ρ, τ) of the model `ρ τ / (τ + Δt)` fitted by weighted least squares to points (Δt s,
+/// correlation, weight): τ searched over 0.1 s steps from 0.1 s to `max_tau_s`, ρ in closed
+/// form for each and clamped to [0, 1].
+pub fn fit_hyperbolic(points: &[(f64, f64, f64)], max_tau_s: f64) -> (f64, f64) {
     let mut best = (0.0, 0.0, f64::INFINITY);
-    for step in 1..=1000 {
+    for step in 1..=(max_tau_s * 10.0).round() as usize {
         let tau = step as f64 * 0.1;
         let shape = |lag: f64| tau / (tau + lag);
         let (num, den) = points.iter().fold((0.0, 0.0), |(n, d), &(lag, c, w)| {
