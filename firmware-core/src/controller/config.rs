@@ -99,7 +99,9 @@ impl Sees {
 /// and back once the last robot is through.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PassagePolicy {
-    /// Look for narrow passages in the range scan (independent robots with a laser).
+    /// Look for narrow passages in the range scan (independent robots with a laser). Needs the
+    /// `corridor` feature: without it [`ControllerConfig::validate`] refuses `true`
+    /// ([`ConfigError::NotBuilt`]), and [`PassagePolicy::DEFAULT`] has it off.
     pub detect: bool,
     /// How far ahead to look, metres.
     pub lookahead_m: f32,
@@ -115,9 +117,10 @@ pub struct PassagePolicy {
 }
 
 impl PassagePolicy {
-    /// Detection on, 4 m look-ahead, single file at 1 m spacing.
+    /// Detection on (off when the `corridor` feature is not built), 4 m look-ahead, single file
+    /// at 1 m spacing.
     pub const DEFAULT: Self = Self {
-        detect: true,
+        detect: cfg!(feature = "corridor"),
         lookahead_m: 4.0,
         clearance_m: 0.8,
         shape: Shape::Column,
@@ -211,6 +214,8 @@ pub enum ConfigError {
     Body(&'static str),
     /// A field of the Controller's own.
     Field(&'static str),
+    /// The config asks for something this build leaves out: the cargo feature it names.
+    NotBuilt(&'static str),
 }
 
 impl fmt::Display for ConfigError {
@@ -221,6 +226,12 @@ impl fmt::Display for ConfigError {
             ConfigError::Avoider(field) => write!(f, "avoider: bad {field}"),
             ConfigError::Body(field) => write!(f, "body limits: bad {field}"),
             ConfigError::Field(field) => write!(f, "controller: bad {field}"),
+            ConfigError::NotBuilt(feature) => {
+                write!(
+                    f,
+                    "controller: built without firmware-core's `{feature}` feature"
+                )
+            }
         }
     }
 }
@@ -436,6 +447,10 @@ impl ControllerConfig {
         {
             return Err(ConfigError::Field("passage"));
         }
+        if p.detect && !cfg!(feature = "corridor") {
+            // Passage detection is the corridor mission's, and reads the laser.
+            return Err(ConfigError::NotBuilt("corridor"));
+        }
         if let Localization::Filter {
             start: Some((pose, sxy, st)),
         } = self.localization
@@ -490,5 +505,20 @@ mod tests {
         let mut c = valid();
         c.radius_m = 6.0;
         assert_eq!(c.validate(), Err(ConfigError::Field("radius_m")));
+    }
+
+    #[test]
+    fn passage_detection_is_refused_where_the_corridor_mission_is_not_built() {
+        // The default asks for it exactly when it is built, so the default always validates.
+        assert_eq!(PassagePolicy::DEFAULT.detect, cfg!(feature = "corridor"));
+        let mut c = valid();
+        c.passage.detect = true;
+        if cfg!(feature = "corridor") {
+            assert_eq!(c.validate(), Ok(()));
+        } else {
+            assert_eq!(c.validate(), Err(ConfigError::NotBuilt("corridor")));
+        }
+        c.passage.detect = false;
+        assert_eq!(c.validate(), Ok(()));
     }
 }

@@ -45,7 +45,8 @@ pub struct Inputs<'a> {
     pub odometry: Option<OdometryDelta>,
     /// A new camera frame's sightings (possibly none seen).
     pub sightings: Option<&'a [Sighting]>,
-    /// A new range scan.
+    /// A new range scan. Without the `laser` feature it is refused and counted
+    /// ([`ControllerStats::scans_refused`]).
     pub scan: Option<&'a RangeScan>,
     /// Radio payloads received.
     pub frames: &'a [RadioPayload],
@@ -163,6 +164,8 @@ pub struct ControllerStats {
     pub placements_sent: u32,
     /// Placements of this robot taken as position fixes.
     pub placements_used: u32,
+    /// Scans refused: handed in to a build without the `laser` feature (always 0 with it).
+    pub scans_refused: u32,
 }
 
 impl ControllerStats {

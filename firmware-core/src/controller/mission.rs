@@ -34,6 +34,9 @@
 //! events) and the route-speed share; it reads the [`Protocol`] but never changes it. What it
 //! decides is a [`MissionOutput`] that the Controller applies, so the formation state changes in
 //! one place.
+//!
+//! The narrow passages and dead ends found by the laser are the `corridor` cargo feature's
+//! (see [`CORRIDOR`]); the team's other events and the route-speed share are always built.
 
 use super::config::ControllerConfig;
 use crate::avoidance::perception::{BeamMask, Widths, detect_way_ahead_masked};
@@ -42,6 +45,13 @@ use crate::formation::{Protocol, Route};
 use crate::geometry::{Pose, Vec2, cross, norm};
 use crate::sensors::RangeScan;
 use protocol::{Coord, EventKind, Frame, Length, Message, RobotId, Role, Shape};
+
+/// Whether the corridor behaviour is built (the `corridor` feature). Without it a mission is the
+/// team's events of halt, resume, goal reached and dead end heard, and the route-speed share: no
+/// passage is looked for, held, switched for or reported cleared, and a teammate's passage
+/// reports are not acted on (the config's passage detection is refused by
+/// [`ControllerConfig::validate`]).
+pub const CORRIDOR: bool = cfg!(feature = "corridor");
 
 /// Scans in a row that must show the same narrow passage before the team is told.
 pub const CONFIRM_SCANS: u8 = 3;
@@ -376,11 +386,12 @@ impl Mission {
         for frame in inbox {
             if let Message::Event(kind) = &frame.message {
                 match *kind {
-                    EventKind::NarrowPassageAhead { x, y, .. } => {
+                    EventKind::NarrowPassageAhead { x, y, .. } if CORRIDOR => {
                         let centre = Vec2::new(x.m(), y.m());
                         self.note_passage(centre, direction, frame.sender, tie_m);
                     }
-                    EventKind::PassageCleared => cleared_heard = true,
+                    EventKind::PassageCleared => cleared_heard = CORRIDOR,
+                    EventKind::NarrowPassageAhead { .. } => {}
                     EventKind::Halt => out.halt = Some(true),
                     EventKind::Resume => out.halt = Some(false),
                     EventKind::GoalReached => out.goal_reached = true,
@@ -396,9 +407,12 @@ impl Mission {
 
         // Narrow passages are looked for outside one, in a formation other than single file; a
         // blocked way always.
-        if let (true, Role::Independent, Some((scan, mask)), false) =
-            (policy.detect && speaks, role, scan, self.dead_end)
-            && let Some((formation, _)) = protocol.formation()
+        if let (true, Role::Independent, Some((scan, mask)), false) = (
+            CORRIDOR && policy.detect && speaks,
+            role,
+            scan,
+            self.dead_end,
+        ) && let Some((formation, _)) = protocol.formation()
         {
             let looking = self.passage.is_none() && formation.shape() != policy.shape;
             let floor = 2.0 * (config.radius_m + config.avoider.safety_margin);
@@ -478,7 +492,7 @@ impl Mission {
 
         let leader = Self::is_leader(me, role, live);
         // The leader switches to single file once, remembering what to restore.
-        if let (Some(passage), true, None) = (self.passage, leader, self.restore)
+        if let (true, Some(passage), true, None) = (CORRIDOR, self.passage, leader, self.restore)
             && let Some((formation, heading)) = protocol.formation()
             && formation.shape() != policy.shape
         {
@@ -501,7 +515,7 @@ impl Mission {
             }
         }
 
-        if let Some(passage) = self.passage.as_mut() {
+        if let (true, Some(passage)) = (CORRIDOR, self.passage.as_mut()) {
             let through = |p: Vec2| (p - passage.centre).dot(&passage.direction) > policy.past_m;
             let all_through = through(position) && live.iter().all(|&(_, p, _)| through(p));
             if speaks && all_through && !passage.cleared_sent {
@@ -640,6 +654,16 @@ mod tests {
         for order in orders {
             assert_eq!(held(order, 0.0).0, reports[0].0, "{order:?}");
         }
+    }
+
+    #[test]
+    fn a_passage_report_heard_is_held_only_where_the_corridor_mission_is_built() {
+        let mut m = Mission::new();
+        let (x, y) = (Coord::from_m(5.0).unwrap(), Coord::from_m(0.0).unwrap());
+        let width = Length::from_m(1.0).unwrap();
+        let report = [event(1, 0, EventKind::NarrowPassageAhead { x, y, width })];
+        step(&mut m, &report, Role::Dependent);
+        assert_eq!(m.in_passage(), CORRIDOR);
     }
 
     #[test]

@@ -373,9 +373,14 @@ impl<const N: usize> Controller<N> {
         let mut mission_out = mission::MissionOutput::default();
         let live = self.live_teammates();
         let scan = match inputs.scan {
-            Some(scan) => {
+            Some(scan) if cfg!(feature = "laser") => {
                 self.perceive_scan(now, scan, estimate, &live);
                 Some((scan, &self.scan_mask))
+            }
+            Some(_) => {
+                // Built without laser perception: nothing here reads a scan.
+                self.stats.scans_refused = self.stats.scans_refused.saturating_add(1);
+                None
             }
             None => None,
         };
@@ -447,7 +452,10 @@ impl<const N: usize> Controller<N> {
             .iter()
             .filter(|m| !(lost && matches!(m, Message::Pose(_))));
         let heartbeat = out.send.iter().any(|m| matches!(m, Message::Heartbeat(_)));
-        let placement = heartbeat.then(|| self.take_placement(now)).flatten();
+        // Only a laser places teammates (`perceive_scan`).
+        let placement = (heartbeat && cfg!(feature = "laser"))
+            .then(|| self.take_placement(now))
+            .flatten();
         if placement.is_some() {
             self.stats.placements_sent = self.stats.placements_sent.saturating_add(1);
         }
@@ -672,5 +680,35 @@ impl<const N: usize> Controller<N> {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensors::RangeScan;
+    use protocol::{Body, TeamKey};
+
+    #[test]
+    fn a_scan_is_perceived_with_the_laser_and_refused_and_counted_without_it() {
+        let config = ControllerConfig::new(
+            RobotId(0),
+            Role::Independent,
+            Body::Wheeled,
+            TeamKey([7; 16]),
+        );
+        let mut c = Controller::<64>::new(config).unwrap();
+        let mut scan = RangeScan::new(-1.0, 0.01, 8.0);
+        for _ in 0..181 {
+            let _ = scan.ranges.push(2.0);
+        }
+        let inputs = Inputs {
+            scan: Some(&scan),
+            ..Inputs::default()
+        };
+        c.step(Instant::ZERO, &inputs);
+        let refused = if cfg!(feature = "laser") { 0 } else { 1 };
+        assert_eq!(c.stats().scans_refused, refused);
+        assert_eq!(c.last_scan_at != NOT_YET, cfg!(feature = "laser"));
     }
 }
