@@ -74,7 +74,8 @@ COMMON_LIMITS = {
 class Image:
     """One chip's build of the firmware: how to build it, run it, and what it must meet."""
 
-    def __init__(self, name, title, features, qemu, serial_report, flash_limit, prefix):
+    def __init__(self, name, title, features, qemu, serial_report, flash_limit, prefix,
+                 laser_less=False):
         self.name = name
         self.title = title
         self.features = features
@@ -82,6 +83,13 @@ class Image:
         # True: the report comes on a UART and the run never exits (this script ends it).
         self.serial_report = serial_report
         self.limits = dict(COMMON_LIMITS, flash_bytes=flash_limit)
+        # True: also build, run and measure the laser-less robot image (figures `*_min`).
+        self.laser_less = laser_less
+        if laser_less:
+            self.limits.update({"flash_bytes_min": LASER_LESS_FLASH,
+                                "ram_plus_stack_bytes_min": COMMON_LIMITS["ram_plus_stack_bytes"],
+                                "ram_plus_boot_stack_bytes_min":
+                                    COMMON_LIMITS["ram_plus_boot_stack_bytes"]})
         # Where its figures live in expected/budget.json: "figures" or "<name>_figures".
         self.section = prefix
 
@@ -89,12 +97,16 @@ class Image:
 # The full image (laser perception, the corridor mission, both marker models) is for a
 # 128 KiB-flash Cortex-M4F with room left for a board's drivers: at most 96 KiB of it.
 FULL_IMAGE_FLASH = 96 * 1024
+# The laser-less image (`cargo build --no-default-features --bin robot`: firmware-core without
+# `laser` and `corridor`), for a wheeled robot without a laser or a legged dependent robot, is
+# for a 64 KiB-flash part.
+LASER_LESS_FLASH = 64 * 1024
 
 IMAGES = [
     Image("mps2-an386", "mps2-an386", [],
           ["qemu-system-arm", "-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic",
            "-semihosting-config", "enable=on,target=native", "-icount", "shift=0", "-kernel"],
-          serial_report=False, flash_limit=FULL_IMAGE_FLASH, prefix="figures"),
+          serial_report=False, flash_limit=FULL_IMAGE_FLASH, prefix="figures", laser_less=True),
     # QEMU connects its first -serial to USART1, the second to USART2 (the report's).
     Image("stm32f405", "STM32F405", ["--features", "stm32f405"],
           ["qemu-system-arm", "-machine", "netduinoplus2", "-cpu", "cortex-m4", "-display",
@@ -236,8 +248,24 @@ def toolchain():
         sys.exit(f"check.py: still missing {' and '.join(gaps)} after: {said}")
 
 
+def robot_figures(elf, report, suffix=""):
+    """The robot image's flash and RAM figures: from its ELF, and the stacks its run reported."""
+    s = sections(elf)
+    flash = s.get(".vector_table", 0) + s.get(".text", 0) + s.get(".rodata", 0) + s.get(".data", 0)
+    static = s.get(".data", 0) + s.get(".bss", 0) + s.get(".uninit", 0)
+    # The robot image's RAM: static, plus the stack a control step takes (measured below the
+    # simulation loop's frame, which a real board's loop does not have) and, apart, at boot.
+    figures = {"flash_bytes": flash, "static_ram_bytes": static,
+               "ram_plus_stack_bytes": static + report["robot_step_stack_bytes"],
+               "ram_plus_boot_stack_bytes": static + report["robot_boot_stack_bytes"]}
+    if suffix:
+        figures.update({k: report[k] for k in ("robot_step_stack_bytes",
+                                               "robot_boot_stack_bytes")})
+    return {k + suffix: v for k, v in figures.items()}
+
+
 def measure(image):
-    """Builds and runs one image: all its figures."""
+    """Builds and runs one image: all its figures (and the laser-less robot image's, `*_min`)."""
     run(["cargo", "build", "--release", "--bins", "--target-dir", target_dir(image)]
         + image.features, cwd=HERE)
     figures = {}
@@ -245,16 +273,25 @@ def measure(image):
         result = run_binary(image, name)
         figures.update({k: v for k, v in result.items()
                         if isinstance(v, (int, float)) and not isinstance(v, bool)})
-    s = sections(os.path.join(elf_dir(image), "robot"))
-    figures["flash_bytes"] = (s.get(".vector_table", 0) + s.get(".text", 0) + s.get(".rodata", 0)
-                              + s.get(".data", 0))
-    figures["static_ram_bytes"] = s.get(".data", 0) + s.get(".bss", 0) + s.get(".uninit", 0)
-    # The robot image's RAM: static, plus the stack a control step takes (measured below the
-    # simulation loop's frame, which a real board's loop does not have) and, apart, at boot.
-    figures["ram_plus_stack_bytes"] = (figures["static_ram_bytes"]
-                                       + figures["robot_step_stack_bytes"])
-    figures["ram_plus_boot_stack_bytes"] = (figures["static_ram_bytes"]
-                                            + figures["robot_boot_stack_bytes"])
+    figures.update(robot_figures(os.path.join(elf_dir(image), "robot"), figures))
+    if image.laser_less:
+        # Its own target directory: the features change every crate's build.
+        less = Image(image.name, image.title, image.features, image.qemu, image.serial_report,
+                     None, image.section)
+        less_dir = os.path.join(target_dir(image), "laser-less")
+        run(["cargo", "build", "--release", "--bin", "robot", "--no-default-features",
+             "--target-dir", less_dir] + image.features, cwd=HERE)
+        elf = os.path.join(less_dir, TARGET, "release", "robot")
+        print(f"+ qemu {image.name} robot (laser-less)", flush=True)
+        stdout, status = qemu_report(less, elf)
+        sys.stdout.write(stdout)
+        lines = [l for l in stdout.splitlines() if l.startswith("{")]
+        if len(lines) != 1:
+            sys.exit(f"{image.name} laser-less robot: expected one JSON line, got {len(lines)}")
+        report = json.loads(lines[0])
+        if report.get("pass") is not True or status != 0:
+            sys.exit(f"{image.name} laser-less robot: FAILED on target: {report}")
+        figures.update(robot_figures(elf, report, suffix="_min"))
     return figures
 
 
@@ -295,12 +332,15 @@ def check_expected(image, figures, want, failures):
 # (label, figure keys joined by " / ", unit). Every key must be in each image's figures.
 BUDGET_ROWS = [
     ("flash (vector table + .text + .rodata + .data)", ["flash_bytes"], "B"),
+    ("flash, laser-less image (`--no-default-features`)", ["flash_bytes_min"], "B"),
     ("static RAM (.data + .bss: the Runner with its Controller and ports)",
      ["static_ram_bytes"], "B"),
     ("stack of a control step / at boot (building the Runner in place)",
      ["robot_step_stack_bytes", "robot_boot_stack_bytes"], "B"),
     ("static RAM + stack of the control loop", ["ram_plus_stack_bytes"], "B"),
     ("static RAM + stack at boot", ["ram_plus_boot_stack_bytes"], "B"),
+    ("laser-less image: static RAM / + stack of the control loop / + stack at boot",
+     ["static_ram_bytes_min", "ram_plus_stack_bytes_min", "ram_plus_boot_stack_bytes_min"], "B"),
     ("**whole control step**, representative (odometry, 2 sightings, 1 frame): mean",
      ["control_step"], ""),
     ("control step, representative, worst of 40", ["control_step_representative_max"], ""),

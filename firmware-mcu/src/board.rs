@@ -156,6 +156,15 @@ impl Drive for DrivePort {
     }
 }
 
+/// The robot's range sensor: the laser port, or, in the laser-less image (without this crate's
+/// `laser` feature), none.
+#[cfg(feature = "laser")]
+pub type RangeDevice = RangePort;
+/// The robot's range sensor: the laser port, or, in the laser-less image (without this crate's
+/// `laser` feature), none.
+#[cfg(not(feature = "laser"))]
+pub type RangeDevice = firmware_core::hal::NotFitted;
+
 /// The Runner of one robot on this board's ports, with `N` particles.
 pub type PortRunner<const N: usize> =
-    firmware_core::hal::Runner<RadioPort, OdometerPort, CameraPort, RangePort, DrivePort, N>;
+    firmware_core::hal::Runner<RadioPort, OdometerPort, CameraPort, RangeDevice, DrivePort, N>;

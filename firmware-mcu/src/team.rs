@@ -1,7 +1,7 @@
 //! The team every binary flies: four robots, 0.5 s slots, a 1.5 m square, the arena of
 //! [`crate::world`]; and [`Echo`], a scripted teammate for the single-robot image.
 
-use crate::board::{CameraPort, DrivePort, OdometerPort, PortRunner, RadioPort, RangePort};
+use crate::board::{CameraPort, DrivePort, OdometerPort, PortRunner, RadioPort, RangeDevice};
 use crate::world::{LANDMARKS, POSTS};
 use core::mem::MaybeUninit;
 use firmware_core::avoidance::{Obstacle, ObstacleSource};
@@ -137,7 +137,7 @@ pub fn runner_in(
         RadioPort::default(),
         OdometerPort::default(),
         CameraPort::default(),
-        RangePort::default(),
+        RangeDevice::default(),
         DrivePort::default(),
     )
     .ok()?;
@@ -165,7 +165,7 @@ pub fn runner_with(
         RadioPort::default(),
         OdometerPort::default(),
         CameraPort::default(),
-        RangePort::default(),
+        RangeDevice::default(),
         DrivePort::default(),
     ))
 }

@@ -115,16 +115,19 @@ impl<const R: usize> World<R> {
     }
 
     /// Fills robot `i`'s sensor ports before its step: a camera frame, and a laser scan if
-    /// `with_scan`.
+    /// `with_scan` (in the laser-less image the robot has no laser: nothing is rendered).
     pub fn sense<const N: usize>(&mut self, i: usize, r: &mut PortRunner<N>, with_scan: bool) {
         let mut frame = heapless::Vec::new();
         self.sightings(i, &mut frame);
         r.camera.frame = Some(frame);
+        #[cfg(feature = "laser")]
         if with_scan {
             let mut scan = RangeScan::new(0.0, 0.0, 0.0);
             self.scan(i, &mut scan);
             r.range.load(&scan);
         }
+        #[cfg(not(feature = "laser"))]
+        let _ = with_scan;
     }
 
     /// Takes robot `i`'s drive command after its step, moves its body for `dt` seconds and adds
