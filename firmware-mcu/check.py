@@ -17,8 +17,10 @@ On each, every binary prints one JSON line:
   (it checks that it localized and reached its place) and reports its peak stack;
 - `budget`: instructions per call of each hot path and per control step, type sizes.
 
-To those figures this adds flash and static RAM of the robot image from its ELF (llvm-size),
-then checks, image by image:
+To those figures this adds flash and static RAM of the robot image from its ELF (llvm-size).
+On the mps2-an386 it also builds the laser-less robot image (`--no-default-features`: firmware-core
+without `laser` and `corridor`), runs it (it must pass the robot's own checks) and adds its flash,
+static RAM and stacks as `*_min` figures. Then it checks, image by image:
 
 - a hard target (`LIMITS`: flash, static RAM + stack, a representative control step, the worst
   step's budget) exceeded fails, unless `expected/budget.json` lists it under "known_misses"
@@ -118,7 +120,7 @@ IMAGES = [
 # Figures compared with the expectation (lower is better): instruction counts and sizes.
 BUDGET_PREFIXES = ("filter_", "formation_", "avoidance_", "perception_", "pose_", "control_step",
                    "size_", "fastmath_", "libm_")
-BUDGET_SUFFIXES = ("_bytes",)
+BUDGET_SUFFIXES = ("_bytes", "_bytes_min")
 
 
 def target_dir(image):
