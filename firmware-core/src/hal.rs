@@ -146,7 +146,10 @@ pub struct Runner<R, O, C, S, D, const N: usize> {
     pub odometer: O,
     /// The camera.
     pub camera: C,
-    /// The range sensor ([`NotFitted`] if none).
+    /// The range sensor ([`NotFitted`] if none; built without the `laser` feature, a scan it
+    /// gives is refused and counted, [`ControllerStats::scans_refused`]).
+    ///
+    /// [`ControllerStats::scans_refused`]: crate::controller::ControllerStats::scans_refused
     pub range: S,
     /// The drive.
     pub drive: D,
