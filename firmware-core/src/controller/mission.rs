@@ -18,7 +18,7 @@
 //!   held, the independent robots carry the formation's centre along the route shifted across
 //!   it to the passage's centre ([`Protocol::set_route_offset`]), and back onto the route once
 //!   it is cleared. Every robot holds the same passage of a narrowing (reports whose centres lie
-//!   less than [`SAME_NARROWING_M`] apart along the way), by one rule applied to the reports it
+//!   less than the detector's look-ahead apart along the way), by one rule applied to the reports it
 //!   heard and its own: the passage nearer the route line wins; two whose distances to it differ
 //!   by less than the avoider's safety margin are equally near, and then the one on the
 //!   right-hand side of the direction of travel wins ("keep right"); on the same side, the lower
@@ -59,9 +59,6 @@ pub const CONFIRM_SCANS: u8 = 3;
 const CONFIRM_RADIUS_M: f32 = 0.5;
 /// The laser must face within this of the direction of travel, radians (its field covers the way).
 const FACING_RAD: f32 = 0.6;
-/// Passages whose centres lie less than this apart along the way are the same narrowing, metres
-/// (the span within which a cleared passage is not reported again).
-pub const SAME_NARROWING_M: f32 = 3.0;
 
 /// What a step of the mission reads.
 #[derive(Debug, Clone, Copy)]
@@ -154,17 +151,21 @@ impl Passage {
         }
     }
 
-    /// Whether a passage centred at `centre` belongs to the same narrowing.
-    fn same_narrowing(&self, centre: Vec2) -> bool {
-        same_narrowing(self.centre, self.direction, centre)
+    /// Whether a passage centred at `centre` belongs to the same narrowing (`span_m`: see
+    /// [`same_narrowing`]).
+    fn same_narrowing(&self, centre: Vec2, span_m: f32) -> bool {
+        same_narrowing(self.centre, self.direction, centre, span_m)
     }
 }
 
 /// Whether a passage centred at `centre` belongs to the narrowing of one centred at `held`
-/// with direction of travel `direction`: their centres lie less than [`SAME_NARROWING_M`]
-/// apart along the way.
-fn same_narrowing(held: Vec2, direction: Vec2, centre: Vec2) -> bool {
-    (centre - held).dot(&direction).abs() < SAME_NARROWING_M
+/// with direction of travel `direction`: their centres lie less than `span_m` apart along the
+/// way. The span is the passage detector's look-ahead (`PassagePolicy::lookahead_m`): one
+/// detection describes the narrowest way within one look-ahead, so two reports closer than that
+/// along the way may be of the same narrowing, seen from different places; and a cleared
+/// passage is not reported again while it is within one look-ahead behind.
+fn same_narrowing(held: Vec2, direction: Vec2, centre: Vec2, span_m: f32) -> bool {
+    (centre - held).dot(&direction).abs() < span_m
 }
 
 /// A teammate as the mission sees it: id, position, role.
@@ -302,10 +303,11 @@ impl Mission {
         direction: Vec2,
         reporter: RobotId,
         tie_m: f32,
+        span_m: f32,
     ) -> bool {
         if self
             .last_cleared
-            .is_some_and(|(c, d)| same_narrowing(c, d, centre))
+            .is_some_and(|(c, d)| same_narrowing(c, d, centre, span_m))
         {
             return false;
         }
@@ -325,7 +327,7 @@ impl Mission {
                 self.passage = Some(new);
                 true
             }
-            Some(held) if held.same_narrowing(centre) && new.preferred_to(&held, tie_m) => {
+            Some(held) if held.same_narrowing(centre, span_m) && new.preferred_to(&held, tie_m) => {
                 self.passage = Some(Passage {
                     cleared_sent: held.cleared_sent,
                     ..new
@@ -382,13 +384,14 @@ impl Mission {
         let mut cleared_heard = false;
         out.route_speed = self.route_share(role, live);
         let tie_m = config.avoider.safety_margin;
+        let span_m = policy.lookahead_m;
 
         for frame in inbox {
             if let Message::Event(kind) = &frame.message {
                 match *kind {
                     EventKind::NarrowPassageAhead { x, y, .. } if CORRIDOR => {
                         let centre = Vec2::new(x.m(), y.m());
-                        self.note_passage(centre, direction, frame.sender, tie_m);
+                        self.note_passage(centre, direction, frame.sender, tie_m, span_m);
                     }
                     EventKind::PassageCleared => cleared_heard = CORRIDOR,
                     EventKind::NarrowPassageAhead { .. } => {}
@@ -473,7 +476,7 @@ impl Mission {
                 }
             } else if let Some(p) = seen
                 && confirmed_seen
-                && self.note_passage(p.centre, direction, me, tie_m)
+                && self.note_passage(p.centre, direction, me, tie_m, span_m)
             {
                 out.passage_ahead = true;
                 if let (Ok(x), Ok(y), Ok(width)) = (
@@ -552,6 +555,9 @@ mod tests {
     use crate::formation::ProtocolConfig;
     use protocol::{Body, Slot, Stamp, TeamKey};
 
+    /// The span of one narrowing: the default look-ahead.
+    const SPAN_M: f32 = super::super::config::PassagePolicy::DEFAULT.lookahead_m;
+
     fn event(sender: u8, index: u8, kind: EventKind) -> Frame {
         Frame {
             sender: RobotId(sender),
@@ -623,15 +629,16 @@ mod tests {
             let mut m = Mission::new();
             m.set_route(route.clone(), 0.2);
             for i in order {
-                m.note_passage(reports[i].0, along, reports[i].1, tie);
+                m.note_passage(reports[i].0, along, reports[i].1, tie, SPAN_M);
             }
             let p = m.passage.unwrap();
             // A report of the next narrowing does not move the team off the one it holds.
             m.note_passage(
-                Vec2::new(16.0 + SAME_NARROWING_M, 0.1),
+                Vec2::new(16.0 + SPAN_M, 0.1),
                 along,
                 RobotId(0),
                 tie,
+                SPAN_M,
             );
             assert_eq!(m.passage, Some(p));
             (p.centre, p.offset)
