@@ -9,7 +9,8 @@
 //! e = (mean − truth) at every broadcast of the first half of the run (where choices are made),
 //! correlated with themselves Δt later, by lag bin, uncentred
 //! (`Σ e(t)·e(t+Δt) / √(Σ|e(t)|² Σ|e(t+Δt)|²)`, so that a lasting offset counts as the repeat it
-//! is), pooled over both robots and every seed; then the model `ρ τ / (τ + Δt)` is fitted by
+//! is), pooled over both robots, every seed and both modes' runs (the independent robots
+//! broadcast alike in either); then the model `ρ τ / (τ + Δt)` is fitted by
 //! least squares, weighted by pairs (`residuals::fit_hyperbolic`, as for the cameras). The independent
 //! robots see no teammates, so what they broadcast does not depend on τ: the measurement is
 //! not circular. `host-sim mrclam --seeds 12 --json-out host-sim/expected/mrclam.json` writes
