@@ -10,11 +10,11 @@
 //! correlated with themselves Δt later, by lag bin, uncentred
 //! (`Σ e(t)·e(t+Δt) / √(Σ|e(t)|² Σ|e(t+Δt)|²)`, so that a lasting offset counts as the repeat it
 //! is), pooled over both robots, every seed and both modes' runs (the independent robots
-//! broadcast alike in either); then the model `ρ τ / (τ + Δt)` is fitted by
-//! least squares, weighted by pairs (`residuals::fit_hyperbolic`, as for the cameras). The independent
-//! robots see no teammates, so what they broadcast does not depend on τ: the measurement is
-//! not circular. `host-sim mrclam --seeds 12 --json-out host-sim/expected/mrclam.json` writes
-//! it (`teammate_error_time`), and the default is its τ, rounded to whole seconds
+//! broadcast alike in either); then the model `ρ τ / (τ + Δt)` is fitted by least squares,
+//! weighted by pairs (`residuals::fit_hyperbolic`, as for the cameras). The independent robots
+//! see no teammates, so what they broadcast does not depend on τ: the measurement is not
+//! circular. `host-sim mrclam --seeds 12 --json-out host-sim/expected/mrclam.json` writes it
+//! (`teammate_error_time`), and the default is its τ, rounded to whole seconds
 //! (`tests/tests/mrclam.rs` compares them).
 //!
 //! [`FilterConfig::teammate_error_time_s`]: firmware_core::localization::FilterConfig::teammate_error_time_s

@@ -320,8 +320,6 @@ struct Team<'a, const N: usize> {
     frames_accepted: u32,
     trace: Vec<TraceRow>,
     wire: [u8; protocol::MAX_FRAME_LEN],
-    /// The middle of the run, µs.
-    half_us: i64,
 }
 
 impl<'a, const N: usize> Team<'a, N> {
@@ -362,7 +360,6 @@ impl<'a, const N: usize> Team<'a, N> {
             frames_accepted: 0,
             trace: Vec::new(),
             wire: [0; protocol::MAX_FRAME_LEN],
-            half_us: t_end / 2,
         })
     }
 
@@ -410,7 +407,7 @@ impl<'a, const N: usize> Team<'a, N> {
         m.predict(t)?;
         let summary = m.filter.summary(now);
         if INDEPENDENT[i]
-            && t < self.half_us
+            && m.score.in_first_half(t)
             && let Some((x, y, _)) = truth_at(&self.data.robots[i].groundtruth, t)
         {
             let p = summary.pose;

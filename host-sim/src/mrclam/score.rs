@@ -77,6 +77,11 @@ impl Score {
         }
     }
 
+    /// Whether `t` (µs) falls in the first half of the run, where choices are made.
+    pub fn in_first_half(&self, t: i64) -> bool {
+        t < self.half_us
+    }
+
     /// Scores one tick at `t` (µs): the filter's mean position and both dead reckonings against
     /// the true position.
     pub fn add(
@@ -92,7 +97,7 @@ impl Score {
             err2((dead_reckoning.0, dead_reckoning.1), truth),
             err2((oracle.0, oracle.1), truth),
         );
-        let half = if t < self.half_us {
+        let half = if self.in_first_half(t) {
             &mut self.first
         } else {
             &mut self.second
