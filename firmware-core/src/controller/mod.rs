@@ -278,6 +278,14 @@ impl<const N: usize> Controller<N> {
         self.start_in(&formation, heading, epsilon)
     }
 
+    /// Tells the formation protocol the roles of the team's robots by id, as the team's
+    /// configuration gives them, before their heartbeats say them: the first formation
+    /// ([`Self::start_in`]) then puts each dependent robot beside an independent one
+    /// ([`crate::formation::places`]).
+    pub fn set_team_roles(&mut self, roles: &[Role]) {
+        self.protocol.set_team_roles(roles);
+    }
+
     /// Starts the team in `formation`, any shape, [`Shape::Custom`] offsets included (every
     /// robot at boot, so no command needs to travel).
     ///

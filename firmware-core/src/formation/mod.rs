@@ -1,8 +1,8 @@
 //! The position-feedback formation protocol of Section 3: shapes (Definition 3,
 //! [`Formation`]), the heterogeneous operator (Definition 2, [`Operator`]), the round-robin
 //! protocol (eq. 10, eq. 17, [`Protocol`]), travel along waypoints ([`Route`]), switching with
-//! least-travel assignment ([`Hungarian`]), and the pure team-level mathematics ([`math`]) that
-//! proves and measures it.
+//! least-travel assignment ([`Hungarian`]), the dependent robots' places in the first formation
+//! ([`places`]), and the pure team-level mathematics ([`math`]) that proves and measures it.
 //!
 //! # The step loop
 //!
@@ -182,6 +182,7 @@
 pub mod assign;
 pub mod math;
 pub mod operator;
+pub mod places;
 pub mod protocol;
 pub mod route;
 pub mod shape;

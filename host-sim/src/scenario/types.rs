@@ -90,6 +90,22 @@ pub struct ProtocolSpec {
     pub slot_s: f64,
     /// Slots of silence after which a robot is dropped from the schedule.
     pub silence_slots: u32,
+    /// Which places the robots take in the first formation.
+    pub places: Places,
+}
+
+/// Which places the robots take in the first formation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Places {
+    /// Every dependent robot between independent ones where the roles allow
+    /// (`firmware_core::formation::places`): the team's configuration gives every robot the
+    /// team's roles at boot.
+    #[default]
+    Spread,
+    /// Robot k at place k, the paper's fixed indices: for experiments that place given robots
+    /// at given places (Section 4.2's diamond).
+    ById,
 }
 
 impl Default for ProtocolSpec {
@@ -98,6 +114,7 @@ impl Default for ProtocolSpec {
             epsilon: 0.25,
             slot_s: 0.5,
             silence_slots: 8,
+            places: Places::Spread,
         }
     }
 }

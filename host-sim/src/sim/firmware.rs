@@ -63,6 +63,8 @@ pub trait Firmware: std::fmt::Debug + Send {
     fn set_goal(&mut self, goal: Vec2);
     /// [`Controller::clear_goal`].
     fn clear_goal(&mut self);
+    /// [`Controller::set_team_roles`].
+    fn set_team_roles(&mut self, roles: &[protocol::Role]);
     /// [`Controller::start_in`].
     ///
     /// # Errors
@@ -141,6 +143,9 @@ impl<const N: usize> Firmware for PortRunner<N> {
     }
     fn clear_goal(&mut self) {
         self.controller.clear_goal();
+    }
+    fn set_team_roles(&mut self, roles: &[protocol::Role]) {
+        self.controller.set_team_roles(roles);
     }
     fn start_in(
         &mut self,

@@ -722,7 +722,23 @@ impl Simulation {
             let formations: Vec<_> = (0..team_count)
                 .map(|t| formation_for(members_of(t)))
                 .collect();
+            // The roles by radio id of each team, as its configuration gives them to every
+            // robot at boot (robots that claim an id later are not in it); none for places by id.
+            let mut team_roles = vec![Vec::new(); team_count];
+            let spread = self.scenario.protocol.places == crate::scenario::Places::Spread;
+            for r in self
+                .robots
+                .iter()
+                .filter(|r| spread && r.id != RobotId::UNASSIGNED)
+            {
+                let roles = &mut team_roles[r.team];
+                if roles.len() <= r.id.index() {
+                    roles.resize(r.id.index() + 1, Role::Independent);
+                }
+                roles[r.id.index()] = r.role;
+            }
             for robot in &mut self.robots {
+                robot.firmware.set_team_roles(&team_roles[robot.team]);
                 let alive = self.world.bodies[robot.index].alive;
                 let speed = robot.route_speed as f32;
                 let waypoints = &self.waypoints;

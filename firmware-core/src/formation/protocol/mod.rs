@@ -156,6 +156,9 @@ struct Member {
     top_speed: Option<TopSpeed>,
     /// Its place in the formation in force, or NO_PLACE.
     place: u8,
+    /// Whether it is dependent, as the team's configuration says ([`Protocol::set_team_roles`];
+    /// independent, the paper's default, if it says nothing).
+    dependent: bool,
 }
 
 impl Member {
@@ -166,6 +169,7 @@ impl Member {
         seen: (Vec2::new(0.0, 0.0), SlotMark::NEVER),
         top_speed: None,
         place: NO_PLACE,
+        dependent: false,
     };
 }
 

@@ -75,7 +75,9 @@ impl Protocol {
     }
 
     /// Starts in `formation` at once, without a command (every robot of a team configured
-    /// alike at boot): places by id (robot i takes place i, the paper's fixed indices).
+    /// alike at boot): places by id (robot i takes place i, the paper's fixed indices), then the
+    /// dependent robots' places ([`crate::formation::places`]) by the roles the team's
+    /// configuration gave ([`Protocol::set_team_roles`]; none given: the fixed indices).
     ///
     /// # Errors
     /// [`CommandError`] as for [`Protocol::command`].
@@ -97,12 +99,14 @@ impl Protocol {
             effective_period: Period(0),
             members: formation.len() as u8,
         };
-        for (i, m) in self.members.iter_mut().enumerate() {
-            m.place = if i < formation.len() {
-                i as u8
-            } else {
-                NO_PLACE
-            };
+        let mut out = [None; MAX_ROBOTS];
+        for (i, o) in out.iter_mut().enumerate().take(formation.len()) {
+            *o = Some(i);
+        }
+        let dependent = |r: usize| self.is_dependent(r as u8);
+        crate::formation::places::serve_dependents(formation.offsets(), dependent, &mut out);
+        for (m, o) in self.members.iter_mut().zip(out.iter()) {
+            m.place = o.map_or(NO_PLACE, |p| p as u8);
         }
         self.active = Some(Active {
             command,
@@ -206,7 +210,10 @@ impl Protocol {
     /// Places for a new formation. Shared information, the same on every robot that followed
     /// the team: the formation in force (offsets, heading), the places held in it (by id) and
     /// the new command. From that, the least-travel assignment (Hungarian, cost = distance
-    /// between a robot's old place and a new place, both centred, in the world frame).
+    /// between a robot's old place and a new place, both centred, in the world frame). Least
+    /// travel keeps the robots' neighbours, so the dependent robots' places of the first
+    /// formation ([`Protocol::start_in`]) carry over; rearranging them at a switch would send
+    /// robots across the team.
     pub(super) fn assign(&mut self, new: &Formation, rotation: &Rotation, slot: u32) {
         let mut rows: heapless::Vec<u8, MAX_ROBOTS> = heapless::Vec::new();
         let mut out = [None; MAX_ROBOTS];
@@ -269,6 +276,26 @@ impl Protocol {
                     self.members[id].place = p as u8;
                 }
             }
+        }
+    }
+
+    /// The roles of the team's robots by id (`roles[i]` robot i's), as the team's configuration
+    /// gives them to every robot at boot: what [`Protocol::start_in`] places the dependent
+    /// robots by. This robot's own role is its configuration's whatever `roles` says. Not
+    /// called, or called with no roles: every robot takes the place of its id.
+    pub fn set_team_roles(&mut self, roles: &[Role]) {
+        for (m, r) in self.members.iter_mut().zip(roles) {
+            m.dependent = *r == Role::Dependent;
+        }
+    }
+
+    /// Whether robot `id` is dependent: this robot's own role, a teammate's as the team's
+    /// configuration gave it ([`Protocol::set_team_roles`]).
+    fn is_dependent(&self, id: u8) -> bool {
+        if id == self.id.0 {
+            self.cfg.role == Role::Dependent
+        } else {
+            self.members.get(id as usize).is_some_and(|m| m.dependent)
         }
     }
 
