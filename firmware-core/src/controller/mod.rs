@@ -279,9 +279,10 @@ impl<const N: usize> Controller<N> {
     }
 
     /// Tells the formation protocol the roles of the team's robots by id, as the team's
-    /// configuration gives them, before their heartbeats say them: the first formation
-    /// ([`Self::start_in`]) then puts each dependent robot beside an independent one
-    /// ([`crate::formation::places`]).
+    /// configuration gives every robot at boot: the first formation ([`Self::start_in`]) then
+    /// puts each dependent robot between independent ones where the roles allow
+    /// ([`crate::formation::places`]). Call it before `start_in`; without it, robot k takes
+    /// place k.
     pub fn set_team_roles(&mut self, roles: &[Role]) {
         self.protocol.set_team_roles(roles);
     }

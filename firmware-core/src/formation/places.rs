@@ -22,7 +22,7 @@
 //! ends within that many swaps. Everything is decided in row and place order from the offsets
 //! and the roles, which every robot of the team is configured with alike, so every robot
 //! computes the same places. It runs once, at boot ([`crate::formation::Protocol::start_in`]);
-//! a switch's least-travel assignment keeps the robots' neighbours and so the spread.
+//! a switch's least-travel assignment mostly keeps the robots' neighbours, and so the spread.
 
 use crate::config::MAX_ROBOTS;
 use crate::geometry::Vec2;

@@ -211,9 +211,9 @@ impl Protocol {
     /// the team: the formation in force (offsets, heading), the places held in it (by id) and
     /// the new command. From that, the least-travel assignment (Hungarian, cost = distance
     /// between a robot's old place and a new place, both centred, in the world frame). Least
-    /// travel keeps the robots' neighbours, so the dependent robots' places of the first
+    /// travel mostly keeps the robots' neighbours, so the dependent robots' places of the first
     /// formation ([`Protocol::start_in`]) carry over; rearranging them at a switch would send
-    /// robots across the team.
+    /// robots across the team (measured worse on issue 20's family).
     pub(super) fn assign(&mut self, new: &Formation, rotation: &Rotation, slot: u32) {
         let mut rows: heapless::Vec<u8, MAX_ROBOTS> = heapless::Vec::new();
         let mut out = [None; MAX_ROBOTS];
