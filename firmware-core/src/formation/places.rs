@@ -4,8 +4,7 @@
 //! A dependent robot localizes on the independent robots' markers (eq. 4), and an independent
 //! robot with a laser places it (`controller::placement`): the nearer its independent
 //! neighbours, the better it knows where it is. Two dependent robots side by side avoid each
-//! other by two beliefs that are both uncertain, and that is where most of their collisions are
-//! (issue 20's family). The paper's fixed indices (robot k at place k) put the dependent robots
+//! other only by two beliefs that are both uncertain. The paper's fixed indices (robot k at place k) put the dependent robots
 //! wherever their ids fall; a team whose independent robots have the low ids has all its
 //! dependent robots together at the shape's end, far from the robots they localize on.
 //!

@@ -213,7 +213,7 @@ impl Protocol {
     /// between a robot's old place and a new place, both centred, in the world frame). Least
     /// travel mostly keeps the robots' neighbours, so the dependent robots' places of the first
     /// formation ([`Protocol::start_in`]) carry over; rearranging them at a switch would send
-    /// robots across the team (measured worse on issue 20's family).
+    /// robots across the team.
     pub(super) fn assign(&mut self, new: &Formation, rotation: &Rotation, slot: u32) {
         let mut rows: heapless::Vec<u8, MAX_ROBOTS> = heapless::Vec::new();
         let mut out = [None; MAX_ROBOTS];
