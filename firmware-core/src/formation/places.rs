@@ -24,7 +24,7 @@
 //! a switch's least-travel assignment mostly keeps the robots' neighbours, and so the spread.
 
 use crate::config::MAX_ROBOTS;
-use crate::geometry::Vec2;
+use crate::geometry::{Vec2, norm2};
 
 /// Places this much (relatively) farther than the nearest are still among the nearest: the
 /// shapes' own rounding, not a second ring of neighbours.
@@ -92,7 +92,7 @@ struct Places<'a> {
 
 impl Places<'_> {
     fn is_nearest(&self, p: usize, q: usize) -> bool {
-        q != p && dist2(self.offsets[p], self.offsets[q]) <= self.near[p]
+        q != p && norm2(self.offsets[p] - self.offsets[q]) <= self.near[p]
     }
 
     /// How well place `p` serves a dependent robot: 2 when every held one of its nearest places
@@ -151,12 +151,12 @@ impl Places<'_> {
                 let mut after = *held;
                 after[pd] = Holder::Independent;
                 after[pi] = Holder::Dependent;
-                let gain = self.total(&after);
-                let d2 = dist2(self.offsets[pd], self.offsets[pi]);
-                let better =
-                    gain > now && best.is_none_or(|(g, b, _, _)| gain > g || (gain == g && d2 < b));
+                let total = self.total(&after);
+                let d2 = norm2(self.offsets[pd] - self.offsets[pi]);
+                let better = total > now
+                    && best.is_none_or(|(t, b, _, _)| total > t || (total == t && d2 < b));
                 if better {
-                    best = Some((gain, d2, i, pi));
+                    best = Some((total, d2, i, pi));
                 }
             }
             if let Some((_, _, i, pi)) = best {
@@ -171,18 +171,13 @@ impl Places<'_> {
     }
 }
 
-fn dist2(a: Vec2, b: Vec2) -> f32 {
-    let d = a - b;
-    d.x * d.x + d.y * d.y
-}
-
 /// The squared distance from place `p` to its nearest other place (infinite alone).
 fn nearest2(offsets: &[Vec2], p: usize) -> f32 {
     offsets
         .iter()
         .enumerate()
         .filter(|&(q, _)| q != p)
-        .map(|(_, &f)| dist2(offsets[p], f))
+        .map(|(_, &f)| norm2(offsets[p] - f))
         .fold(f32::INFINITY, f32::min)
 }
 
