@@ -232,8 +232,7 @@ impl Tracker {
         scan: &mut Obstacles,
     ) -> heapless::Vec<Option<u8>, { crate::config::MAX_OBSTACLES }> {
         let params = checked(params);
-        self.tracks
-            .retain(|t: &Track| now - t.last_seen <= params.max_coast && now >= t.last_seen);
+        self.expire(now, &params);
         let mut taken = [false; MAX_TRACKS];
         let mut out: heapless::Vec<Option<u8>, { crate::config::MAX_OBSTACLES }> =
             heapless::Vec::new();
@@ -281,6 +280,7 @@ impl Tracker {
         if !(vec_within(position, MAX_COORD_M) && radius.is_finite() && radius > 0.0) {
             return;
         }
+        self.expire(now, &params);
         let mut taken = [false; MAX_TRACKS];
         // Tracks already of another teammate are not candidates.
         for (t, slot) in self.tracks.iter().zip(taken.iter_mut()) {
@@ -297,6 +297,15 @@ impl Tracker {
         if let Some(t) = k.and_then(|k| self.tracks.get_mut(k)) {
             t.identify(id);
         }
+    }
+
+    /// Drops the tracks not seen for `max_coast` (and any "seen" after `now`: a clock that went
+    /// back). Every way in does this first: a robot without a laser feeds only camera sightings
+    /// ([`Self::observe_identified`]), and tracks it kept of teammates long out of view would
+    /// hold every slot, so that no teammate seen later is tracked.
+    fn expire(&mut self, now: Instant, params: &TrackerParams) {
+        self.tracks
+            .retain(|t: &Track| now - t.last_seen <= params.max_coast && now >= t.last_seen);
     }
 
     /// Matches one measurement to a track not yet `taken` (or starts one); returns its index.
@@ -403,6 +412,28 @@ mod tests {
                 .unwrap();
         }
         o
+    }
+
+    #[test]
+    fn camera_tracks_of_teammates_no_longer_seen_give_way_without_scans() {
+        // A robot without a laser: only camera sightings, never a scan. It sees more teammates
+        // over a run than it has tracks, one after the other.
+        let mut tr = Tracker::new();
+        let mut t = 0i64;
+        for id in 0..(2 * MAX_TRACKS as u8) {
+            for _ in 0..3 {
+                t += 100_000;
+                let at = Vec2::new(f32::from(id) * 3.0, 0.0);
+                tr.observe_identified(Instant::from_micros(t), &P, RobotId(id), at, 0.25);
+            }
+            // The one seen now has a track, whatever was seen before.
+            assert!(
+                tr.tracks().iter().any(|k| k.teammate == Some(RobotId(id))),
+                "teammate {id} seen but not tracked: {:?}",
+                tr.tracks()
+            );
+            t += P.max_coast.micros() + 1;
+        }
     }
 
     #[test]
