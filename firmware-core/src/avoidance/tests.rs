@@ -337,6 +337,46 @@ fn stalls_climb_the_ladder_then_stuck_is_latched_until_the_goal_moves() {
 }
 
 #[test]
+fn holding_still_once_a_period_pauses_the_progress_watch_and_does_not_restart_it() {
+    // A robot of a formation holds still in its own slot once a period, more often than the
+    // stuck window; its drive is blocked. Counting only the time it steers, it still stalls
+    // after `stuck_window`; the held time counts neither way.
+    let prm = AvoiderParams {
+        stuck_window: Duration::from_secs(2),
+        escape_time: Duration::from_secs(1),
+        ..AvoiderParams::default()
+    };
+    let mut av = Avoider::new_checked(prm).unwrap();
+    let obs = Obstacles::new();
+    let pose = Pose::new(0.0, 0.0, 0.0);
+    let goal = Vec2::new(3.0, 0.0);
+    let mut now = Instant::ZERO;
+    let mut steered_ms = 0i64;
+    let mut first_stall = None;
+    for k in 0..200 {
+        // Every 1.5 s of steering (less than the window), 1 s held still.
+        if k > 0 && k % 30 == 0 {
+            now += Duration::from_secs(1);
+            av.resume(now);
+        }
+        now += Duration::from_millis(50);
+        av.steer(now, pose, Vec2::zeros(), goal, &obs);
+        if k > 0 {
+            steered_ms += 50;
+        }
+        if av.stalls() > 0 {
+            first_stall.get_or_insert(steered_ms);
+        }
+    }
+    let at = first_stall.expect("a robot held still once a period must still stall");
+    let window_ms = prm.stuck_window.micros() / 1000;
+    assert!(
+        at > window_ms && at <= window_ms + 100,
+        "stalled after {at} ms of steering"
+    );
+}
+
+#[test]
 fn arrives_and_reports_a_blocked_goal() {
     let obs = store(&[post(0, 2.0, 0.0, 0.3)]);
     let mut av = avoider();

@@ -204,8 +204,8 @@ impl<const N: usize> Controller<N> {
             || (now - b.since).secs_f32() > 2.0 * needed + 1.0;
         if done && felt.is_none() {
             self.contact.backing = None;
-            // The time spent backing off is not a lack of progress.
-            self.avoider.reset();
+            // The time spent backing off is not a lack of progress (nor is it progress).
+            self.avoider.resume(now);
             return None;
         }
         Some(Demand::Retreat {

@@ -106,8 +106,8 @@ impl<const N: usize> Controller<N> {
             return d;
         }
         if self.holding {
-            // The time held still in the own slot is not a lack of progress.
-            self.avoider.reset();
+            // The time held still in the own slot is not a lack of progress (nor is it progress).
+            self.avoider.resume(now);
             self.holding = false;
         }
         self.build_obstacles(now, estimate.position(), owner);

@@ -288,6 +288,21 @@ impl Avoider {
         &self.params
     }
 
+    /// After the robot held still on purpose (its own slot of the formation protocol, a back-off):
+    /// forgets the chosen senses, and pauses the progress watch for the time since the last
+    /// [`Avoider::steer`], which was not spent making for the goal. Unlike [`Avoider::reset`] the
+    /// watch goes on: a robot that holds still once a period, a shorter time than
+    /// `stuck_window`, is still found making no progress (rule 8).
+    pub fn resume(&mut self, now: Instant) {
+        self.records.clear();
+        if let Some(last) = self.last_call.filter(|&t| now > t) {
+            let held = now - last;
+            self.best_at += held;
+            self.rung_since += held;
+        }
+        self.last_call = None;
+    }
+
     /// Forgets the chosen senses and restarts the progress watch (clears a latched `Stuck`).
     pub fn reset(&mut self) {
         self.records.clear();
@@ -366,7 +381,7 @@ impl Avoider {
     ///
     /// Call it only while the robot is meant to make for `goal`: the progress watch counts the
     /// time between calls, so after the robot held still on purpose (its own slot of the
-    /// formation protocol, say) call [`Avoider::reset`] before steering again.
+    /// formation protocol, say) call [`Avoider::resume`] before steering again.
     pub fn steer(
         &mut self,
         now: Instant,
