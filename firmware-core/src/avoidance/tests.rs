@@ -295,17 +295,27 @@ fn leaves_the_cycle_once_the_way_is_clear() {
     assert!((velocity.norm() - AvoiderParams::default().cruise_speed).abs() < 1e-5);
 }
 
-#[test]
-fn stalls_climb_the_ladder_then_stuck_is_latched_until_the_goal_moves() {
+/// An avoider with a 2 s stuck window and 1 s escapes, nothing round it, and a goal 3 m ahead of a
+/// robot whose drive is blocked (it is steered from the same pose every time).
+fn short_watch_blocked_robot() -> (AvoiderParams, Avoider, Obstacles, Pose, Vec2) {
     let prm = AvoiderParams {
         stuck_window: Duration::from_secs(2),
         escape_time: Duration::from_secs(1),
         ..AvoiderParams::default()
     };
-    let mut av = Avoider::new_checked(prm).unwrap();
-    let obs = Obstacles::new();
-    let pose = Pose::new(0.0, 0.0, 0.0);
-    let goal = Vec2::new(3.0, 0.0);
+    let av = Avoider::new_checked(prm).unwrap();
+    (
+        prm,
+        av,
+        Obstacles::new(),
+        Pose::new(0.0, 0.0, 0.0),
+        Vec2::new(3.0, 0.0),
+    )
+}
+
+#[test]
+fn stalls_climb_the_ladder_then_stuck_is_latched_until_the_goal_moves() {
+    let (_, mut av, obs, pose, goal) = short_watch_blocked_robot();
     let mut now = Instant::ZERO;
     // The robot does not move (its drive is blocked, say).
     let mut stalls_at = Vec::new();
@@ -341,15 +351,7 @@ fn holding_still_once_a_period_pauses_the_progress_watch_and_does_not_restart_it
     // A robot of a formation holds still in its own slot once a period, more often than the
     // stuck window; its drive is blocked. Counting only the time it steers, it still stalls
     // after `stuck_window`; the held time counts neither way.
-    let prm = AvoiderParams {
-        stuck_window: Duration::from_secs(2),
-        escape_time: Duration::from_secs(1),
-        ..AvoiderParams::default()
-    };
-    let mut av = Avoider::new_checked(prm).unwrap();
-    let obs = Obstacles::new();
-    let pose = Pose::new(0.0, 0.0, 0.0);
-    let goal = Vec2::new(3.0, 0.0);
+    let (prm, mut av, obs, pose, goal) = short_watch_blocked_robot();
     let mut now = Instant::ZERO;
     let mut steered_ms = 0i64;
     let mut first_stall = None;
