@@ -78,6 +78,11 @@ pub struct Sees {
     pub sequenced_colour: bool,
     /// Single-colour markers on teammates (range and bearing, near).
     pub single_colour: bool,
+    /// Localize on dependent teammates' markers too, not only on independent ones' (`false`:
+    /// the paper's dependent robots). Eq. 4 takes a teammate's marker as a landmark at its
+    /// broadcast belief, weighed by the belief's covariance, so a teammate counts as much as it
+    /// is sure, whatever its role. Either way the robot avoids every teammate it sees.
+    pub dependent_markers: bool,
 }
 
 impl Sees {
@@ -86,12 +91,14 @@ impl Sees {
         landmarks: true,
         sequenced_colour: false,
         single_colour: false,
+        dependent_markers: false,
     };
-    /// What a dependent robot uses: the independent robots' markers, both kinds.
+    /// What a dependent robot uses: its teammates' markers, both kinds, every teammate's.
     pub const DEPENDENT: Self = Self {
         landmarks: false,
         sequenced_colour: true,
         single_colour: true,
+        dependent_markers: true,
     };
 }
 

@@ -654,7 +654,18 @@ impl<const N: usize> Controller<N> {
                     continue;
                 }
                 let teammates = &self.teammates;
-                let belief = |id: RobotId| teammates.get(id.index()).and_then(|t| t.belief);
+                let belief = |id: RobotId| {
+                    teammates
+                        .get(id.index())
+                        .filter(|t| {
+                            // The role a teammate's heartbeats give; one not yet heard from
+                            // is not localized on.
+                            sees.dependent_markers
+                                || t.heartbeat
+                                    .is_some_and(|(hb, _)| hb.role == Role::Independent)
+                        })
+                        .and_then(|t| t.belief)
+                };
                 match self.filter.update(s, &self.config.map, belief, now) {
                     Ok(_) => {
                         self.stats.sightings_used = self.stats.sightings_used.saturating_add(1);
@@ -719,5 +730,66 @@ mod tests {
         let refused = if cfg!(feature = "laser") { 0 } else { 1 };
         assert_eq!(c.stats().scans_refused, refused);
         assert_eq!(c.last_scan_at != NOT_YET, cfg!(feature = "laser"));
+    }
+
+    /// A dependent robot localizes on an independent teammate's marker, and on a dependent
+    /// one's only when `Sees::dependent_markers` says so (it still avoids both).
+    #[test]
+    fn dependent_teammates_markers_are_used_only_when_asked() {
+        use crate::localization::{Covariance2, TeammateBelief};
+        use crate::sensors::{MarkerKind, Sighting, SightingTarget};
+        use protocol::{Coord, Heartbeat, Radius, Sigma, Speed, TopSpeed};
+        let used = |mate_role: Role, dependent_markers: bool| {
+            let mut config =
+                ControllerConfig::new(RobotId(0), Role::Dependent, Body::Legged, TeamKey([7; 16]));
+            config.localization = Localization::Filter {
+                start: Some((Pose::new(0.0, 0.0, 0.0), 0.1, 0.05)),
+            };
+            config.sees.dependent_markers = dependent_markers;
+            let mut c = Controller::<64>::new(config).unwrap();
+            let mate = &mut c.teammates[1];
+            mate.belief = Some(
+                TeammateBelief::new_checked(
+                    Vec2::new(1.0, 0.0),
+                    Covariance2::isotropic(0.01),
+                    0.9,
+                    Instant::ZERO,
+                )
+                .unwrap(),
+            );
+            let hb = Heartbeat {
+                x: Coord::from_m(1.0).unwrap(),
+                y: Coord::ZERO,
+                vx: Speed::ZERO,
+                vy: Speed::ZERO,
+                role: mate_role,
+                body: Body::Wheeled,
+                radius: Radius::from_m(0.25).unwrap(),
+                top_speed: TopSpeed::from_m_s(0.7).unwrap(),
+                sigma: Sigma::from_m(0.1).unwrap(),
+            };
+            mate.heartbeat = Some((hb, Instant::ZERO));
+            let seen = [Sighting {
+                target: SightingTarget::Robot(RobotId(1)),
+                kind: MarkerKind::SingleColour,
+                range_m: 1.0,
+                bearing_rad: Some(0.0),
+            }];
+            let inputs = Inputs {
+                sightings: Some(&seen),
+                ..Inputs::default()
+            };
+            c.step(Instant::ZERO, &inputs);
+            c.stats().sightings_used
+        };
+        let default =
+            ControllerConfig::new(RobotId(0), Role::Dependent, Body::Legged, TeamKey([7; 16]));
+        assert!(
+            default.sees.dependent_markers,
+            "every teammate's by default"
+        );
+        assert_eq!(used(Role::Independent, false), 1);
+        assert_eq!(used(Role::Dependent, false), 0);
+        assert_eq!(used(Role::Dependent, true), 1);
     }
 }

@@ -1,10 +1,11 @@
 //! Which places the dependent robots take in the first formation: each between independent
 //! robots, where the team's roles allow it.
 //!
-//! A dependent robot localizes on the independent robots' markers (eq. 4), and an independent
-//! robot with a laser places it (`controller::placement`): the nearer its independent
-//! neighbours, the better it knows where it is. Two dependent robots side by side avoid each
-//! other only by two beliefs that are both uncertain. The paper's fixed indices (robot k at place k) put the dependent robots
+//! A dependent robot localizes on its teammates' markers (eq. 4), the surest of which are the
+//! independent robots', and an independent robot with a laser places it
+//! (`controller::placement`): the nearer its independent neighbours, the better it knows where
+//! it is. Two dependent robots side by side avoid each other by two beliefs that are both
+//! uncertain, where their cameras do not see each other. The paper's fixed indices (robot k at place k) put the dependent robots
 //! wherever their ids fall; a team whose independent robots have the low ids has all its
 //! dependent robots together at the shape's end, far from the robots they localize on.
 //!

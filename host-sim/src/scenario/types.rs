@@ -158,7 +158,8 @@ pub struct Region {
 pub enum RoleSpec {
     /// Localizes on its own (landmarks), carries markers, may carry a laser.
     Independent,
-    /// Localizes from odometry and the independent robots' markers.
+    /// Localizes from odometry and its teammates' markers (eq. 4); carries markers, may carry a
+    /// laser.
     Dependent,
 }
 

@@ -274,14 +274,11 @@ impl Simulation {
                 .map_err(anyhow::Error::from)
                 .and_then(|n| firmware::build(n, config))
                 .with_context(|| format!("robot {}", setup.name))?;
+            // Every robot carries markers, a dependent one as an independent one: a robot sees
+            // every teammate in view, and its firmware chooses which it localizes on (`Sees`).
             let markers_of = setups
                 .iter()
-                .map(|o| {
-                    (o.team == setup.team
-                        && o.role == RoleSpec::Independent
-                        && o.index != setup.index)
-                        .then_some(o.id)
-                })
+                .map(|o| (o.team == setup.team && o.index != setup.index).then_some(o.id))
                 .collect();
             let tracker = match setup.localization {
                 LocalizationSpec::Tracker { noise_m, bias } => Some((noise_m, bias)),
