@@ -2,6 +2,7 @@
 //! seeded PRNG of its own.
 
 mod errors;
+mod heading_sums;
 mod odometry;
 mod predict;
 mod range_scale;
@@ -24,6 +25,7 @@ use crate::inplace::{init_array, init_fields};
 use crate::rng::Rng;
 use crate::time::Instant;
 use core::mem::MaybeUninit;
+use heading_sums::HeadingSums;
 use recent::Recent;
 use recovery::SightingGeometry;
 
@@ -125,6 +127,9 @@ pub struct ParticleFilter<const N: usize> {
     recent: Recent<RECENT_TARGETS>,
     /// The odometry's learned factors (see [`Self::odometry_factors`]).
     calibration: OdometryCalibration,
+    /// The heading sums of the particles as they are, if the pass that last changed them kept
+    /// them; `None` after any other change.
+    heading_sums: Option<HeadingSums>,
 }
 
 /// The likelihood a localized filter expects of a sighting (see [`UpdateReport::likelihood`]):
@@ -168,6 +173,7 @@ impl<const N: usize> ParticleFilter<N> {
             range_scale: 1.0,
             recent: Recent::EMPTY,
             calibration: OdometryCalibration::new(FilterConfig::DEFAULT.calibration),
+            heading_sums: None,
         }
     }
 
@@ -209,6 +215,7 @@ impl<const N: usize> ParticleFilter<N> {
             range_scale = 1.0;
             recent = Recent::EMPTY;
             calibration = OdometryCalibration::new(config.calibration);
+            heading_sums = None;
         }))
     }
 
@@ -267,6 +274,7 @@ impl<const N: usize> ParticleFilter<N> {
         self.ess = N as f32;
         self.recent = Recent::EMPTY;
         self.calibration.restart();
+        self.heading_sums = None;
     }
 
     /// The effective sample size 1/Σw², in [1, N]: N for equal weights.
@@ -277,23 +285,31 @@ impl<const N: usize> ParticleFilter<N> {
     /// The circular mean of the particles' headings: the heading of [`Self::estimate`], in one
     /// pass over the particles instead of two.
     pub fn mean_heading(&self) -> f32 {
-        let (mut s, mut c) = (0.0f32, 0.0f32);
-        for p in &self.particles {
-            s += p.weight * p.sin;
-            c += p.weight * p.cos;
-        }
+        let HeadingSums { s, c } = self.heading_sums();
         fastmath::atan2(s, c)
     }
 
     /// The weighted mean pose (circular mean of the headings) and the position covariance.
     pub fn estimate(&self) -> Estimate {
-        let (mut mx, mut my, mut s, mut c) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-        for p in &self.particles {
-            mx += p.weight * p.x;
-            my += p.weight * p.y;
-            s += p.weight * p.sin;
-            c += p.weight * p.cos;
-        }
+        let (mut mx, mut my) = (0.0f32, 0.0f32);
+        let HeadingSums { s, c } = match self.heading_sums {
+            Some(sums) => {
+                for p in &self.particles {
+                    mx += p.weight * p.x;
+                    my += p.weight * p.y;
+                }
+                sums
+            }
+            None => {
+                let mut sums = HeadingSums::ZERO;
+                for p in &self.particles {
+                    mx += p.weight * p.x;
+                    my += p.weight * p.y;
+                    sums.add(p);
+                }
+                sums
+            }
+        };
         let (mut xx, mut xy, mut yy) = (0.0f32, 0.0f32, 0.0f32);
         for p in &self.particles {
             let (ex, ey) = (p.x - mx, p.y - my);

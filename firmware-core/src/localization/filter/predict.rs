@@ -1,5 +1,6 @@
 //! The motion update (eq. 2): every particle moved by the odometry, with noise.
 
+use super::heading_sums::HeadingSums;
 use super::{MAX_STEP_M, MAX_STEP_RAD, ParticleFilter, PredictError};
 use crate::fastmath;
 use crate::sensors::OdometryDelta;
@@ -57,6 +58,7 @@ impl<const N: usize> ParticleFilter<N> {
         let (cx, cy) = (-uy * sigma_across, ux * sigma_across);
         // The generator in a local, so that its state stays in registers through the loop.
         let mut rng = self.rng.clone();
+        let mut sums = HeadingSums::ZERO;
         for p in self.particles.iter_mut() {
             let n_along = fastmath::normal(&mut rng);
             let n_across = fastmath::normal(&mut rng);
@@ -69,8 +71,10 @@ impl<const N: usize> ParticleFilter<N> {
             let (s, c) = fastmath::sin_cos_inline(p.theta);
             p.sin = s;
             p.cos = c;
+            sums.add(p);
         }
         self.rng = rng;
+        self.heading_sums = Some(sums);
         if calibrated {
             let noise = [
                 sigma_along * sigma_along,

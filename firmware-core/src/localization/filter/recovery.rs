@@ -105,6 +105,7 @@ impl<const N: usize> ParticleFilter<N> {
             return ResampleOutcome::default();
         }
         self.resample_systematic();
+        self.heading_sums = None;
         let w = 1.0 / N as f32;
         // Only a collapse injects: AMCL injects a fraction p at every resampling, but with a
         // few hundred particles the small p of ordinary likelihood noise replaces good

@@ -1,6 +1,7 @@
 //! The measurement updates: static landmarks (eq. 3) and teammates as moving landmarks (eq. 4),
 //! with the robust likelihood every sighting is weighed by.
 
+use super::heading_sums::HeadingSums;
 use super::recovery::SightingGeometry;
 use super::{MAX_COORD_M, Particle, ParticleFilter, UpdateError};
 use crate::fastmath;
@@ -397,14 +398,18 @@ impl<const N: usize> ParticleFilter<N> {
                 p.weight = w;
             }
             self.ess = N as f32;
+            self.heading_sums = None;
             return;
         }
         let inv = 1.0 / sum;
         let mut sq = 0.0f32;
+        let mut sums = HeadingSums::ZERO;
         for p in self.particles.iter_mut() {
             p.weight *= inv;
             sq += p.weight * p.weight;
+            sums.add(p);
         }
+        self.heading_sums = Some(sums);
         self.ess = if sq > 0.0 {
             (1.0 / sq).clamp(1.0, N as f32)
         } else {
@@ -413,11 +418,7 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     fn mean_heading_sin_cos(&self) -> (f32, f32) {
-        let (mut s, mut c) = (0.0f32, 0.0f32);
-        for p in &self.particles {
-            s += p.weight * p.sin;
-            c += p.weight * p.cos;
-        }
+        let HeadingSums { s, c } = self.heading_sums();
         let norm2 = s * s + c * c;
         if norm2 > 1e-12 {
             let inv = 1.0 / fastmath::sqrt(norm2);
