@@ -40,7 +40,7 @@ use crate::config::{MAX_FRAMES_PER_STEP, MAX_ROBOTS};
 use crate::formation::{Formation, Observation, Protocol, Route};
 use crate::geometry::{Pose, Vec2};
 use crate::inplace::init_fields;
-use crate::localization::{ParticleFilter, TeammateBelief, quantize_covariance};
+use crate::localization::{ParticleFilter, TeammateBelief};
 use crate::motion::{BodyController, Demand};
 use crate::rng::Rng;
 use crate::sensors::MarkerKind;
@@ -670,7 +670,8 @@ impl<const N: usize> Controller<N> {
         }
         let summary = self.filter.summary(now);
         let q = fixed.unwrap_or(summary.validity.q());
-        (summary.pose, q, quantize_covariance(&summary.covariance))
+        // The summary has quantized its covariance already.
+        (summary.pose, q, summary.uncertainty)
     }
 
     /// The live teammates: id, role, and position from heartbeats not older than the limit,
