@@ -42,6 +42,30 @@ pub(crate) fn sin_cos_inline(x: f32) -> (f32, f32) {
     if !small {
         return sin_cos_outside(x);
     }
+    sin_cos_small(x)
+}
+
+/// [`wrap`] of `a`, and [`sin_cos`] of that, inlined: for the loops that turn every particle.
+/// An angle already in [−π, π] needs neither the wrap nor [`sin_cos`]'s test for large
+/// arguments, so the common case takes one comparison for both.
+#[inline(always)]
+pub(crate) fn wrap_sin_cos_inline(a: f32) -> (f32, (f32, f32)) {
+    if (-PI..=PI).contains(&a) {
+        return (a, sin_cos_small(a));
+    }
+    wrap_sin_cos_outside(a)
+}
+
+#[cold]
+#[inline(never)]
+fn wrap_sin_cos_outside(a: f32) -> (f32, (f32, f32)) {
+    let w = wrap(a);
+    (w, sin_cos(w))
+}
+
+/// The reduction and polynomials of [`sin_cos`], for |x| ≤ 10⁵.
+#[inline(always)]
+fn sin_cos_small(x: f32) -> (f32, f32) {
     const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
     // π/2 in three parts, the first two short enough that j times them is exact (Cephes).
     const DP1: f32 = 1.570_312_5;

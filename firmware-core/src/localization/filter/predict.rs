@@ -67,8 +67,9 @@ impl<const N: usize> ParticleFilter<N> {
             let by = dy + ay * n_along + cy * n_across;
             p.x += p.cos * bx - p.sin * by;
             p.y += p.sin * bx + p.cos * by;
-            p.theta = fastmath::wrap(p.theta + dtheta + sigma_rot * n_rot);
-            let (s, c) = fastmath::sin_cos_inline(p.theta);
+            let (theta, (s, c)) =
+                fastmath::wrap_sin_cos_inline(p.theta + dtheta + sigma_rot * n_rot);
+            p.theta = theta;
             p.sin = s;
             p.cos = c;
             sums.add(p);
