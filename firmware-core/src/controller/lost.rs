@@ -29,6 +29,7 @@
 
 use super::search::{Search, SearchAim};
 use super::{Controller, Localization};
+use crate::fastmath;
 use crate::geometry::{Pose, Vec2};
 use crate::sensors::{OdometryDelta, Sighting, SightingTarget};
 use crate::time::Instant;
@@ -63,8 +64,8 @@ impl LostRule {
     /// Whether the belief is lost, with hysteresis (`was_lost`: the previous answer).
     pub fn is_lost(&self, was_lost: bool, h: &BeliefHealth) -> bool {
         let localized = 0.5f32;
-        let lost_below = libm::sqrtf(self.likelihood_floor * localized);
-        let found_above = libm::sqrtf(lost_below * localized);
+        let lost_below = fastmath::sqrt(self.likelihood_floor * localized);
+        let found_above = fastmath::sqrt(lost_below * localized);
         let warm = self.warm_up_sightings();
         let judged = h.sightings >= warm;
         let inconsistent = judged
@@ -130,7 +131,7 @@ impl<const N: usize> Controller<N> {
         }
         let (xx, _, yy) = uncertainty.covariance();
         let health = BeliefHealth {
-            sigma_m: libm::sqrtf(xx.max(yy)),
+            sigma_m: fastmath::sqrt(xx.max(yy)),
             consistency: self.filter.sighting_consistency(),
             sightings: self.sightings_since_start,
         };
@@ -196,10 +197,10 @@ impl<const N: usize> Controller<N> {
             SearchAim::Drive(ahead) => {
                 // The search's aim is in the robot's frame; the avoider works in the belief's,
                 // which places the robot's surroundings consistently within this step.
-                let (s, c) = crate::fastmath::sin_cos(estimate.theta);
+                let (s, c) = fastmath::sin_cos(estimate.theta);
                 let at = estimate.position()
                     + Vec2::new(c * ahead.x - s * ahead.y, s * ahead.x + c * ahead.y);
-                let heading = estimate.theta + crate::fastmath::atan2(ahead.y, ahead.x);
+                let heading = estimate.theta + fastmath::atan2(ahead.y, ahead.x);
                 LostGoal::GoTo(Pose::new(at.x, at.y, heading))
             }
         }
