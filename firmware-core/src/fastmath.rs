@@ -18,6 +18,7 @@
 //! | [`atan2`] | — | `libm::atan2f` itself: pure f32 |
 //! | [`max`], [`min`] | `f32::max`, `f32::min` | exact for numbers; NaN handling differs (documented) |
 //! | [`normal`] | [`Rng::normal`] | unit variance, Irwin-Hall(4) shape, a quarter of the cost |
+//! | [`i64_to_f32`] | `x as f32` | exact: the same bits |
 
 use crate::rng::Rng;
 use core::f32::consts::{PI, TAU};
@@ -130,6 +131,41 @@ fn vsqrt(x: f32) -> f32 {
             "vsqrt.f32 s15, s15",
             "vmov {r}, s15",
             x = in(reg) x.to_bits(),
+            r = out(reg) bits,
+            out("s15") _,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    f32::from_bits(bits)
+}
+
+/// `x as f32`, the same bits (both round the integer to nearest, ties to even): on a Cortex-M4F
+/// an x that fits an i32 goes through the FPU's `VCVT.F32.S32`, one instruction, where an i64's
+/// conversion is a software routine.
+#[inline]
+pub fn i64_to_f32(x: i64) -> f32 {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    if let Ok(small) = i32::try_from(x) {
+        return vcvt_s32(small);
+    }
+    x as f32
+}
+
+/// `VCVT.F32.S32`, in asm so that LLVM does not fold it back into the i64 conversion (the
+/// operand goes through a fixed register, as for [`vsqrt`]).
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[inline]
+#[allow(unsafe_code)]
+fn vcvt_s32(x: i32) -> f32 {
+    let bits: u32;
+    // SAFETY: three register-only instructions, no memory access, no flags: moves x into s15
+    // (declared clobbered), converts it there, and moves the f32 back.
+    unsafe {
+        core::arch::asm!(
+            "vmov s15, {x}",
+            "vcvt.f32.s32 s15, s15",
+            "vmov {r}, s15",
+            x = in(reg) x,
             r = out(reg) bits,
             out("s15") _,
             options(pure, nomem, nostack, preserves_flags),

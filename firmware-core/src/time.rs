@@ -62,7 +62,7 @@ impl Duration {
 
     /// Seconds, as f32.
     pub fn secs_f32(self) -> f32 {
-        self.0 as f32 * 1e-6
+        crate::fastmath::i64_to_f32(self.0) * 1e-6
     }
 }
 
