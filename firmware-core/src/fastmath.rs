@@ -141,8 +141,9 @@ fn vsqrt(x: f32) -> f32 {
 
 /// `x as f32`, the same bits (both round the integer to nearest, ties to even): on a Cortex-M4F
 /// an x that fits an i32 goes through the FPU's `VCVT.F32.S32`, one instruction, where an i64's
-/// conversion is a software routine.
-#[inline]
+/// conversion is a software routine. Out of line: a copy of the test and of both conversions at
+/// every call site costs more flash than the call.
+#[inline(never)]
 pub fn i64_to_f32(x: i64) -> f32 {
     #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
     if let Ok(small) = i32::try_from(x) {

@@ -32,7 +32,7 @@ impl Instant {
 
     /// Seconds since the epoch, as f32 (for logs and plots; not for arithmetic on long runs).
     pub fn secs_f32(self) -> f32 {
-        self.0 as f32 * 1e-6
+        crate::fastmath::i64_to_f32(self.0) * 1e-6
     }
 }
 
