@@ -24,7 +24,9 @@ impl HeadingSums {
 }
 
 impl<const N: usize> ParticleFilter<N> {
-    /// The sums: kept ones if the particles have not changed since, else a pass.
+    /// The sums: kept ones if the particles have not changed since, else a pass. Out of line:
+    /// one copy of the pass for its three readers.
+    #[inline(never)]
     pub(super) fn heading_sums(&self) -> HeadingSums {
         if let Some(sums) = self.heading_sums {
             return sums;

@@ -291,25 +291,12 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// The weighted mean pose (circular mean of the headings) and the position covariance.
     pub fn estimate(&self) -> Estimate {
+        let HeadingSums { s, c } = self.heading_sums();
         let (mut mx, mut my) = (0.0f32, 0.0f32);
-        let HeadingSums { s, c } = match self.heading_sums {
-            Some(sums) => {
-                for p in &self.particles {
-                    mx += p.weight * p.x;
-                    my += p.weight * p.y;
-                }
-                sums
-            }
-            None => {
-                let mut sums = HeadingSums::ZERO;
-                for p in &self.particles {
-                    mx += p.weight * p.x;
-                    my += p.weight * p.y;
-                    sums.add(p);
-                }
-                sums
-            }
-        };
+        for p in &self.particles {
+            mx += p.weight * p.x;
+            my += p.weight * p.y;
+        }
         let (mut xx, mut xy, mut yy) = (0.0f32, 0.0f32, 0.0f32);
         for p in &self.particles {
             let (ex, ey) = (p.x - mx, p.y - my);
