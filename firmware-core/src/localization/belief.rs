@@ -110,6 +110,8 @@ impl BeliefSummary {
 /// it. `Sigma` rounds σ up, but ρ rounds to nearest, so the rounded-up σs alone do not always
 /// dominate when |ρ| is near 1: then σx and σy step up together, one code at a time (4.4 %
 /// each), until the decoded covariance does.
+// Out of line: inlined into the belief summary, it costs more flash than the call.
+#[inline(never)]
 pub fn quantize_covariance(cov: &Covariance2) -> PoseUncertainty {
     if !cov.is_valid() {
         return PoseUncertainty::UNKNOWN;
