@@ -18,6 +18,7 @@
 //! | [`atan2`] | — | `libm::atan2f` itself: pure f32 |
 //! | [`max`], [`min`] | `f32::max`, `f32::min` | exact for numbers; NaN handling differs (documented) |
 //! | [`normal`] | [`Rng::normal`] | unit variance, Irwin-Hall(4) shape, a quarter of the cost |
+//! | [`i64_to_f32`] | `x as f32` | exact: the same bits |
 
 use crate::rng::Rng;
 use core::f32::consts::{PI, TAU};
@@ -27,21 +28,39 @@ use core::f32::consts::{PI, TAU};
 /// 10⁻⁶ for |x| ≤ 10⁴ (the reduction loses bits as |x| grows); |x| above 10⁵ is first wrapped
 /// into [−π, π]. Non-finite x gives (0, 1).
 ///
-/// Not inlined (a hundred inlined copies cost 4 KB of flash); the per-particle loops use the
-/// inlined form.
+/// Not inlined (a hundred inlined copies cost 4 KB of flash); the per-particle loop inlines its
+/// own copy (`wrap_sin_cos_inline`).
 #[inline(never)]
 pub fn sin_cos(x: f32) -> (f32, f32) {
-    sin_cos_inline(x)
-}
-
-/// [`sin_cos`], inlined: for the loops that run it per particle.
-#[inline(always)]
-pub(crate) fn sin_cos_inline(x: f32) -> (f32, f32) {
     // One test for the rare cases: large, infinite or NaN (NaN fails every comparison).
     let small = x.abs() <= 1.0e5;
     if !small {
         return sin_cos_outside(x);
     }
+    sin_cos_small(x)
+}
+
+/// [`wrap`] of `a`, and [`sin_cos`] of that, inlined: for the loops that turn every particle.
+/// An angle already in [−π, π] needs neither the wrap nor [`sin_cos`]'s test for large
+/// arguments, so the common case takes one comparison for both.
+#[inline(always)]
+pub(crate) fn wrap_sin_cos_inline(a: f32) -> (f32, (f32, f32)) {
+    if (-PI..=PI).contains(&a) {
+        return (a, sin_cos_small(a));
+    }
+    wrap_sin_cos_outside(a)
+}
+
+#[cold]
+#[inline(never)]
+fn wrap_sin_cos_outside(a: f32) -> (f32, (f32, f32)) {
+    let w = wrap(a);
+    (w, sin_cos(w))
+}
+
+/// The reduction and polynomials of [`sin_cos`], for |x| ≤ 10⁵.
+#[inline(always)]
+fn sin_cos_small(x: f32) -> (f32, f32) {
     const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
     // π/2 in three parts, the first two short enough that j times them is exact (Cephes).
     const DP1: f32 = 1.570_312_5;
@@ -112,6 +131,42 @@ fn vsqrt(x: f32) -> f32 {
             "vsqrt.f32 s15, s15",
             "vmov {r}, s15",
             x = in(reg) x.to_bits(),
+            r = out(reg) bits,
+            out("s15") _,
+            options(pure, nomem, nostack, preserves_flags),
+        );
+    }
+    f32::from_bits(bits)
+}
+
+/// `x as f32`, the same bits (both round the integer to nearest, ties to even): on a Cortex-M4F
+/// an x that fits an i32 goes through the FPU's `VCVT.F32.S32`, one instruction, where an i64's
+/// conversion is a software routine. Out of line: a copy of the test and of both conversions at
+/// every call site costs more flash than the call.
+#[inline(never)]
+pub fn i64_to_f32(x: i64) -> f32 {
+    #[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+    if let Ok(small) = i32::try_from(x) {
+        return vcvt_s32(small);
+    }
+    x as f32
+}
+
+/// `VCVT.F32.S32`, in asm so that LLVM does not fold it back into the i64 conversion (the
+/// operand goes through a fixed register, as for [`vsqrt`]).
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+#[inline]
+#[allow(unsafe_code)]
+fn vcvt_s32(x: i32) -> f32 {
+    let bits: u32;
+    // SAFETY: three register-only instructions, no memory access, no flags: moves x into s15
+    // (declared clobbered), converts it there, and moves the f32 back.
+    unsafe {
+        core::arch::asm!(
+            "vmov s15, {x}",
+            "vcvt.f32.s32 s15, s15",
+            "vmov {r}, s15",
+            x = in(reg) x,
             r = out(reg) bits,
             out("s15") _,
             options(pure, nomem, nostack, preserves_flags),
