@@ -359,3 +359,62 @@ localization = {{ tracker = {{ noise_m = 0.01, bias = 0.0 }} }}
     println!("touched the same teammate again in {repeated:?}");
     assert!(repeated.is_empty(), "touched again: {repeated:?}");
 }
+
+/// A robot without a laser whose belief is `error` metres off along the line from the origin,
+/// with its goal just clear of a pillar in its belief and so, in truth, against it: it touches
+/// the pillar once, and not again. The touch measured the robot's own error; the pillar is then
+/// avoided where the touch put it, the whole of it, not only the touch point. Over a family:
+/// errors of 0.3-0.5 m, approaches from three sides, an Aibo and a Pioneer without a laser, the
+/// pillar on three bearings from the origin.
+#[test]
+fn a_touched_pillar_is_not_touched_again() {
+    let mut repeated = Vec::new();
+    for bearing in [90.0f64, 30.0, 200.0] {
+        let r_hat = (bearing.to_radians().cos(), bearing.to_radians().sin());
+        let pillar = (5.0 * r_hat.0, 5.0 * r_hat.1);
+        for error in [0.3, 0.4, 0.5] {
+            for body in ["aibo", "pioneer"] {
+                let radius = if body == "aibo" { 0.15 } else { 0.25 };
+                // Clear of the pillar by 0.15 m in the belief; the robot's belief runs `error`
+                // ahead of it along r̂ there, so it stops `error` short: against the pillar.
+                let clear = 0.4 + radius + 0.15;
+                let goal = (pillar.0 + clear * r_hat.0, pillar.1 + clear * r_hat.1);
+                let bias = error / (5.0 + clear);
+                for approach in [0.0f64, 90.0, 270.0] {
+                    let a = (bearing + approach).to_radians();
+                    let start = (goal.0 + 2.5 * a.cos(), goal.1 + 2.5 * a.sin());
+                    let text = format!(
+                        r#"name = "pillar"
+duration_s = 40
+control_hz = 20
+mode = "goals"
+[[robots]]
+name = "M"
+role = "dependent"
+body = "{body}"
+start = {{ x = {:.3}, y = {:.3}, theta_deg = {:.1} }}
+goal = {{ x = {:.3}, y = {:.3} }}
+localization = {{ tracker = {{ noise_m = 0.01, bias = {bias} }} }}
+[[obstacles]]
+circle = {{ x = {:.3}, y = {:.3}, r = 0.4 }}
+"#,
+                        start.0,
+                        start.1,
+                        (a.to_degrees() + 180.0).rem_euclid(360.0),
+                        goal.0,
+                        goal.1,
+                        pillar.0,
+                        pillar.1,
+                    );
+                    let sim = run(&text);
+                    let touches = events(&sim, "collision with");
+                    if touches > 1 {
+                        repeated.push((bearing, error, approach, body, touches));
+                    }
+                }
+            }
+        }
+    }
+    println!("touched the pillar again in {repeated:?}");
+    assert!(repeated.is_empty(), "touched again: {repeated:?}");
+}

@@ -234,6 +234,18 @@ impl Obstacle {
         Self::circle(ObstacleSource::Teammate(id), centre, radius)?.with_velocity(velocity)
     }
 
+    /// The same obstacle moved by `offset`, metres.
+    ///
+    /// # Errors
+    /// [`ObstacleError::NonFinite`] if it would leave the coordinates' range.
+    pub fn translated(self, offset: Vec2) -> Result<Self, ObstacleError> {
+        let (a, b) = (self.a + offset, self.b + offset);
+        if !(vec_within(a, MAX_COORD_M) && vec_within(b, MAX_COORD_M)) {
+            return Err(ObstacleError::NonFinite);
+        }
+        Ok(Self { a, b, ..self })
+    }
+
     /// The same obstacle moving at `velocity` (m/s, world frame).
     ///
     /// # Errors

@@ -6,15 +6,18 @@
 //!
 //! 1. names what it touched: the obstacle of the last step whose surface is nearest the touch
 //!    point, within the reach of both robots' uncertainty (a teammate by id, a map obstacle by
-//!    index); else the nearest teammate within k·√(σ_me² + σ_them²) of it, the error of the
-//!    two beliefs; else the place itself;
+//!    its label); else the nearest teammate within k·√(σ_me² + σ_them²) of it, the error of the
+//!    two beliefs; else the nearest map obstacle within k·σ_me (at least the association cap),
+//!    this robot's own error; else the place itself;
 //! 2. backs away along the normal ([`crate::motion::Demand::Retreat`]: a wheeled body reverses,
 //!    it does not turn round first) for `backoff_m`, then goes on toward its target;
 //! 3. corrects a touched teammate's heartbeat by where the touch says it is (beside this robot,
 //!    both bodies' radii away: the difference is the error of the two beliefs) until it touches
-//!    that teammate again, and keeps a touched place as a small obstacle for `memory` (times the
-//!    contacts with it in the repeat window): the avoider then steers round where the body
-//!    really is, whatever the beliefs say;
+//!    that teammate again; places a touched map obstacle, the whole of it, where the touch says
+//!    (a pillar both radii away, a wall's surface through the touch point: the difference is
+//!    this robot's own error) until the next touch replaces it; and keeps a touched place as a
+//!    small obstacle for `memory` (times the contacts with it in the repeat window): the
+//!    avoider then steers round where the body really is, whatever the beliefs say;
 //! 4. reports: every new contact, a second contact with the same body within `repeat_window`,
 //!    and a *pinned* robot (`pinned_after` contacts with one body within the window, or a contact
 //!    that backing off does not clear). A pinned robot stops pushing: it holds still until the
@@ -27,7 +30,7 @@
 
 use super::Controller;
 use super::io::StepEvents;
-use crate::avoidance::{Obstacle, ObstacleSource};
+use crate::avoidance::{Obstacle, ObstacleSource, Shape};
 use crate::fastmath;
 use crate::geometry::{Pose, Vec2, norm};
 use crate::motion::Demand;
@@ -63,7 +66,8 @@ struct Touch {
     at: Instant,
     /// Contacts with this body within the repeat window.
     count: u8,
-    /// For a teammate: where the touch puts it less where its heartbeat did, at the touch.
+    /// For a teammate: where the touch puts it less where its heartbeat did, at the touch; for
+    /// a map obstacle: where the touch puts its surface less where the map does.
     offset: Vec2,
 }
 
@@ -105,11 +109,11 @@ impl<const N: usize> Controller<N> {
     ) -> Option<Demand> {
         let policy = self.config.contact;
         let me = estimate.position();
-        // A touched place is forgotten after a while; a touched teammate's correction is kept
-        // until a newer touch replaces it (see `touch_offset`).
+        // A touched place is forgotten after a while; a touched teammate's or map obstacle's
+        // correction is kept until a newer touch replaces it (see `touch_offset`).
         self.contact.touches.retain(|t| {
             let kept = policy.memory.micros().saturating_mul(i64::from(t.count));
-            matches!(t.what, Touched::Teammate(_))
+            matches!(t.what, Touched::Teammate(_) | Touched::Map(_))
                 || now - t.at <= policy.repeat_window.max(Duration::from_micros(kept))
         });
         let felt = contact.filter(Contact::is_valid);
@@ -129,7 +133,12 @@ impl<const N: usize> Controller<N> {
                     self.believed_teammate(now, id)
                         .map_or(Vec2::zeros(), |believed| centre - believed)
                 }
-                _ => Vec2::zeros(),
+                // The map obstacle's surface is at the touch point: how far its believed
+                // surface is from there is this robot's own error.
+                Touched::Map(k) => self.map_obstacle(k).map_or(Vec2::zeros(), |o| {
+                    map_offset(o, me, toward, self.config.radius_m)
+                }),
+                Touched::Place => Vec2::zeros(),
             };
             let new = self.contact.backing.is_none() && !self.contact.pinned;
             if new {
@@ -252,8 +261,55 @@ impl<const N: usize> Controller<N> {
         match (best, mate) {
             (Some((_, w)), _) => w,
             (None, Some((_, id))) => Touched::Teammate(id),
-            (None, None) => Touched::Place,
+            (None, None) => self.touched_map(point, reach),
         }
+    }
+
+    /// The map obstacle a touch that no obstacle of the step and no teammate explains was of:
+    /// the nearest whose believed surface is within the reach slack plus this robot's own
+    /// error (k·σ_me, at least the association cap), else a place. The map is right and the
+    /// robot's belief is what is off, by as much as the touch measures.
+    fn touched_map(&self, point: Vec2, reach: f32) -> Touched {
+        let k = self.config.teammate_avoidance.sigma_k;
+        let own = k * self.sigma_me;
+        let gate = reach
+            + if own.is_finite() {
+                own.max(super::obstacles::ASSOCIATION_CAP_M)
+            } else {
+                super::obstacles::ASSOCIATION_CAP_M
+            };
+        let mut best: Option<(f32, u16)> = None;
+        for o in self.config.map_obstacles.iter() {
+            let ObstacleSource::Map(k) = o.source() else {
+                continue;
+            };
+            let d = o.surface_distance(point).abs();
+            if d <= gate && best.is_none_or(|(b, _)| d < b) {
+                best = Some((d, k));
+            }
+        }
+        best.map_or(Touched::Place, |(_, k)| Touched::Map(k))
+    }
+
+    /// Map obstacle `o` where a touch put it: moved by `offset`, and a disc grown, as a touched
+    /// teammate's, by what the bumper's bearing error makes of its place, (R_me + r)·sin of it.
+    fn corrected_map_obstacle(&self, o: &Obstacle, offset: Vec2) -> Option<Obstacle> {
+        match o.shape() {
+            Shape::Circle { centre, radius } => {
+                let (sin, _) = crate::avoidance::sin_cos(self.config.contact.bearing_error_rad);
+                let grow = (self.config.radius_m + radius) * sin;
+                Obstacle::circle(o.source(), centre + offset, radius + grow).ok()
+            }
+            Shape::Segment { .. } => o.translated(offset).ok(),
+        }
+    }
+
+    /// The map obstacle labelled `Map(k)`.
+    fn map_obstacle(&self, k: u16) -> Option<&Obstacle> {
+        self.config
+            .map_obstacles
+            .iter()
+            .find(|o| o.source() == ObstacleSource::Map(k))
     }
 
     /// The correction the last touch of teammate `id` gives its heartbeat's position, if any.
@@ -277,6 +333,19 @@ impl<const N: usize> Controller<N> {
     pub(super) fn push_touch_obstacles(&mut self, now: Instant, me: Vec2) {
         let memory = self.config.contact.memory;
         for t in self.contact.touches.iter() {
+            // A touched map obstacle is where the touch says, the whole of it, until the next
+            // touch replaces the correction (as a teammate's, see `touch_offset`: the robot's
+            // error drifts only as slowly as its belief does). A robot whose belief is off slides
+            // along it, and would touch it again a little further on if only the touch point
+            // were kept.
+            if let Touched::Map(k) = t.what
+                && norm(t.offset) > 1e-3
+                && let Some(moved) = self
+                    .map_obstacle(k)
+                    .and_then(|o| self.corrected_map_obstacle(o, t.offset))
+            {
+                let _ = self.obstacles.push_nearest(moved, me);
+            }
             // Each repeat makes the place remembered longer: a robot drawn back to the same
             // body (its belief is off, its target lies there) keeps off it for longer.
             let kept = Duration::from_micros(memory.micros().saturating_mul(i64::from(t.count)));
@@ -286,6 +355,25 @@ impl<const N: usize> Controller<N> {
             if let Ok(o) = Obstacle::circle(ObstacleSource::Scan, t.disc, TOUCH_DISC_M) {
                 let _ = self.obstacles.push_nearest(o, me);
             }
+        }
+    }
+}
+
+/// By how much map obstacle `o` must move to touch a robot of radius `radius` at `me` in the
+/// direction `toward` (unit): a disc's centre is then on that line, both radii away (two touching
+/// discs), which places it in full; a wall's surface passes through the touch point, which
+/// places it across (along it, a touch says nothing, nor does it matter for avoiding it).
+fn map_offset(o: &Obstacle, me: Vec2, toward: Vec2, radius: f32) -> Vec2 {
+    let point = me + toward * radius;
+    match o.shape() {
+        Shape::Circle { centre, radius: r } => me + toward * (radius + r) - centre,
+        Shape::Segment { .. } => {
+            let d = point - o.core_point(point);
+            let dist = norm(d);
+            if dist <= 1e-6 {
+                return Vec2::zeros();
+            }
+            d * (1.0 - o.size() / dist)
         }
     }
 }
