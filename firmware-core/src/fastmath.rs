@@ -28,8 +28,8 @@ use core::f32::consts::{PI, TAU};
 /// 10⁻⁶ for |x| ≤ 10⁴ (the reduction loses bits as |x| grows); |x| above 10⁵ is first wrapped
 /// into [−π, π]. Non-finite x gives (0, 1).
 ///
-/// Not inlined (a hundred inlined copies cost 4 KB of flash); the per-particle loop inlines its
-/// own copy (`wrap_sin_cos_inline`).
+/// Not inlined (it has about a hundred callers, and a copy at each costs flash); the
+/// per-particle loop inlines its own copy (`wrap_sin_cos_inline`).
 #[inline(never)]
 pub fn sin_cos(x: f32) -> (f32, f32) {
     // One test for the rare cases: large, infinite or NaN (NaN fails every comparison).
