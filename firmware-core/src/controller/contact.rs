@@ -270,14 +270,8 @@ impl<const N: usize> Controller<N> {
     /// error (k·σ_me, at least the association cap), else a place. The map is right and the
     /// robot's belief is what is off, by as much as the touch measures.
     fn touched_map(&self, point: Vec2, reach: f32) -> Touched {
-        let k = self.config.teammate_avoidance.sigma_k;
-        let own = k * self.sigma_me;
-        let gate = reach
-            + if own.is_finite() {
-                own.max(super::obstacles::ASSOCIATION_CAP_M)
-            } else {
-                super::obstacles::ASSOCIATION_CAP_M
-            };
+        let own = self.config.teammate_avoidance.sigma_k * self.sigma_me;
+        let gate = reach + super::obstacles::at_least_the_cap(own);
         let mut best: Option<(f32, u16)> = None;
         for o in self.config.map_obstacles.iter() {
             let ObstacleSource::Map(k) = o.source() else {

@@ -60,6 +60,17 @@ const TEAMMATE_MASK_REACH_M: f32 = 0.3;
 /// cluster that mask would have hidden can still be recognised as the teammate.
 pub(super) const ASSOCIATION_CAP_M: f32 = 0.5;
 
+/// A touch gate: an uncapped uncertainty term, at least [`ASSOCIATION_CAP_M`] (the widest error
+/// the Controller takes a belief to have), and the cap where the term is not a number (a σ
+/// that is unknown or NaN).
+pub(super) fn at_least_the_cap(term: f32) -> f32 {
+    if term.is_finite() {
+        term.max(ASSOCIATION_CAP_M)
+    } else {
+        ASSOCIATION_CAP_M
+    }
+}
+
 /// How fast a teammate may stray from its last heartbeat's velocity, m/s, and how much its disc
 /// may grow from that, metres (see `build_obstacles`).
 const TEAMMATE_STRAY_M_S: f32 = 0.2;
@@ -141,12 +152,7 @@ impl<const N: usize> Controller<N> {
         // Uncapped, `uncertainty_within` is infinite for a teammate that has not said its σ
         // and for this robot's own unknown σ (and NaN for a NaN σ, which `min` passes over):
         // those fall to the cap.
-        let gate = self.uncertainty_within(i, f32::INFINITY);
-        if gate.is_finite() {
-            gate.max(ASSOCIATION_CAP_M)
-        } else {
-            ASSOCIATION_CAP_M
-        }
+        at_least_the_cap(self.uncertainty_within(i, f32::INFINITY))
     }
 
     /// How far from the obstacles' surfaces a touch may be and still be of one of them, metres.

@@ -5,9 +5,10 @@
 //! independent robots', and an independent robot with a laser places it
 //! (`controller::placement`): the nearer its independent neighbours, the better it knows where
 //! it is. Two dependent robots side by side avoid each other by two beliefs that are both
-//! uncertain, where their cameras do not see each other. The paper's fixed indices (robot k at place k) put the dependent robots
-//! wherever their ids fall; a team whose independent robots have the low ids has all its
-//! dependent robots together at the shape's end, far from the robots they localize on.
+//! uncertain, where their cameras do not see each other. The paper's fixed indices (robot k at
+//! place k) put the dependent robots wherever their ids fall; a team whose independent robots
+//! have the low ids has all its dependent robots together at the shape's end, far from the
+//! robots they localize on.
 //!
 //! # The rule
 //! A place's *nearest places* are those at the least distance from it (ties within [`TIE`]).

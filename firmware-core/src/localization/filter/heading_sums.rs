@@ -16,6 +16,11 @@ pub(super) struct HeadingSums {
 impl HeadingSums {
     pub(super) const ZERO: Self = Self { s: 0.0, c: 0.0 };
 
+    /// Bit for bit (NaN weights, which tests feed in, make NaN sums).
+    fn same_bits(&self, other: &Self) -> bool {
+        self.s.to_bits() == other.s.to_bits() && self.c.to_bits() == other.c.to_bits()
+    }
+
     #[inline(always)]
     pub(super) fn add(&mut self, p: &Particle) {
         self.s += p.weight * p.sin;
@@ -29,8 +34,17 @@ impl<const N: usize> ParticleFilter<N> {
     #[inline(never)]
     pub(super) fn heading_sums(&self) -> HeadingSums {
         if let Some(sums) = self.heading_sums {
+            // Whatever changes the particles must drop or refresh the kept sums.
+            debug_assert!(
+                sums.same_bits(&self.heading_sums_pass()),
+                "stale heading sums"
+            );
             return sums;
         }
+        self.heading_sums_pass()
+    }
+
+    fn heading_sums_pass(&self) -> HeadingSums {
         let mut sums = HeadingSums::ZERO;
         for p in &self.particles {
             sums.add(p);
