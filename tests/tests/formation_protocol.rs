@@ -1,7 +1,8 @@
 //! `formation::Protocol` end to end in a small seeded world: heterogeneous convergence, loss,
 //! a robot that dies and rejoins, clock offsets and drift, slot claims, switches that happen
-//! together under loss with the same least-travel assignment on every robot, custom offsets,
-//! and a late joiner that infers the places.
+//! together under loss with the same least-squared-travel assignment on every robot, switches
+//! that keep every pair apart on the way (CAPT), custom offsets, and a late joiner that infers
+//! the places.
 
 mod formation_sim;
 
@@ -228,6 +229,78 @@ fn custom_formations_travel_as_offsets() {
         assert_eq!(f.len(), 6);
     }
     assert!(sim.disagreement(0) < 0.01, "{}", sim.disagreement(0));
+}
+
+/// The world-frame offsets of the formation in force on robot 0, by robot id.
+fn places_by_id(sim: &Sim, n: u8) -> Vec<nalgebra::Vector2<f32>> {
+    let p = &sim.bots[0].protocol;
+    let (f, heading) = p.formation().unwrap();
+    let mut world = [nalgebra::Vector2::zeros(); 8];
+    f.world_offsets(heading, &mut world);
+    (0..n)
+        .map(|id| world[p.place_of(RobotId(id)).unwrap()])
+        .collect()
+}
+
+#[test]
+fn a_switch_keeps_every_pair_apart_on_the_way() {
+    // CAPT's bound (Turpin, Michael and Kumar 2014): under the least-squared-travel assignment,
+    // robots moving on straight lines from their old places to their new ones, together, keep
+    // each pair at least min(|u|, |w|)/√2 apart (u, w: the pair's difference of old and of new
+    // places). Random teams, shapes, scales and headings; the assignment is the protocol's own.
+    let shapes = Shape::NAMED;
+    let mut cases = 0;
+    for seed in 0..40u64 {
+        let mut sim = Sim::new(0.0, 100 + seed, 50);
+        let n = 3 + (seed % 6) as u8;
+        let old = shapes[(seed % 8) as usize];
+        let new = shapes[((seed / 8 + seed + 1) % 8) as usize];
+        let (Ok(from), Ok(to)) = (
+            Formation::new(old, n as usize, sim.rng.uniform_in(0.8, 2.0)),
+            Formation::new(new, n as usize, sim.rng.uniform_in(0.8, 2.0)),
+        ) else {
+            continue;
+        };
+        let heading = sim.rng.uniform_in(-3.0, 3.0);
+        for i in 0..n {
+            let pose = Pose::new(
+                sim.rng.uniform_in(0.0, 6.0),
+                sim.rng.uniform_in(0.0, 6.0),
+                0.0,
+            );
+            let k = sim.add(cfg(i, n, 0.5), pose, 0.5, 0.9);
+            sim.bots[k].protocol.start_in(&from, 0.0, 0.5).unwrap();
+        }
+        sim.run_for(5.0);
+        let before = places_by_id(&sim, n);
+        let now = sim.local_now(0);
+        sim.bots[0]
+            .protocol
+            .command(now, &to, heading, 0.5)
+            .unwrap();
+        sim.run_for(20.0);
+        assert_eq!(sim.bots[0].protocol.formation().unwrap().0.shape(), new);
+        let after = places_by_id(&sim, n);
+        for i in 0..n as usize {
+            for j in i + 1..n as usize {
+                let u = before[i] - before[j];
+                let w = after[i] - after[j];
+                let bound = u.norm().min(w.norm()) / 2f32.sqrt();
+                let closest = (0..=100)
+                    .map(|k| {
+                        let t = k as f32 / 100.0;
+                        (u * (1.0 - t) + w * t).norm()
+                    })
+                    .fold(f32::INFINITY, f32::min);
+                assert!(
+                    closest >= bound - 1e-3,
+                    "seed {seed}: {old:?} -> {new:?}, robots {i} and {j}: {closest} < {bound}"
+                );
+            }
+        }
+        cases += 1;
+    }
+    assert!(cases >= 30, "{cases} cases");
 }
 
 #[test]

@@ -9,8 +9,9 @@
 //!
 //! **Assignment.** Eight robots in the rectangle switch to the diamond (Fig. 5), ε = 0.25 (the
 //! paper's second simulation), with the paper's fixed indices (place i to place i, both in
-//! reading order) against the least-travel assignment: the static cost Σ |f_old - f_new| and
-//! the path length actually driven (sum over slots and robots of |x̄(t) - x̄(t-1)|) to 1e-6.
+//! reading order) against the protocol's least-squared-travel assignment: the static cost
+//! Σ |f_old - f_new| and the path length actually driven (sum over slots and robots of
+//! |x̄(t) - x̄(t-1)|) to 1e-6.
 
 // Matrix-style index loops read as the equations do.
 #![allow(clippy::needless_range_loop)]
@@ -137,7 +138,7 @@ fn rectangle_to_diamond_assignment_saving() {
         .solve(
             8,
             8,
-            |i, j| (rect.offsets()[i] - dia.offsets()[j]).norm(),
+            |i, j| (rect.offsets()[i] - dia.offsets()[j]).norm_squared(),
             &mut out,
         )
         .unwrap();
@@ -149,13 +150,19 @@ fn rectangle_to_diamond_assignment_saving() {
     println!("| assignment | Σ|f_old - f_new| (m) | path driven to 1e-6 (m) |");
     println!("|---|---|---|");
     println!("| fixed indices (paper) | {s_fixed:.3} | {p_fixed:.3} |");
-    println!("| least travel (Hungarian) {best:?} | {s_best:.3} | {p_best:.3} |");
+    println!("| least squared travel (Hungarian) {best:?} | {s_best:.3} | {p_best:.3} |");
     println!(
         "saving: {:.1} % static, {:.1} % driven",
         100.0 * (1.0 - s_best / s_fixed),
         100.0 * (1.0 - p_best / p_fixed)
     );
-    assert!((s_best - total as f64).abs() < 1e-4);
+    let squared = |a: &[usize]| -> f64 {
+        (0..8)
+            .map(|i| (rect.offsets()[i] - dia.offsets()[a[i]]).norm_squared() as f64)
+            .sum()
+    };
+    assert!((squared(&best) - total as f64).abs() < 1e-4);
+    assert!(squared(&best) <= squared(&fixed) + 1e-6);
     assert!(s_best <= s_fixed + 1e-9);
     assert!(p_best < p_fixed);
 }

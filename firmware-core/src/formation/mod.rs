@@ -1,8 +1,9 @@
 //! The position-feedback formation protocol of Section 3: shapes (Definition 3,
 //! [`Formation`]), the heterogeneous operator (Definition 2, [`Operator`]), the round-robin
 //! protocol (eq. 10, eq. 17, [`Protocol`]), travel along waypoints ([`Route`]), switching with
-//! least-travel assignment ([`Hungarian`]), the dependent robots' places in the first formation
-//! ([`places`]), and the pure team-level mathematics ([`math`]) that proves and measures it.
+//! the least-squared-travel assignment ([`Hungarian`]), the dependent robots' places in the
+//! first formation ([`places`]), and the pure team-level mathematics ([`math`]) that proves and
+//! measures it.
 //!
 //! # The step loop
 //!
@@ -163,8 +164,11 @@
 //!   formation re-send the command in force every `refresh_periods` periods for late joiners.
 //!   Custom formations follow their command as [`protocol::FormationOffsets`](::protocol::FormationOffsets), two offsets a frame;
 //!   a robot switches when it has them all.
-//! - **Assignment** on a switch: the least total travel (Hungarian, cost = distance from a
-//!   robot's old place to a new place, both in the world frame about the formation's centre).
+//! - **Assignment** on a switch: the least total squared travel (Hungarian, cost = squared
+//!   distance from a robot's old place to a new place, both in the world frame about the
+//!   formation's centre). Squared, so that robots moving to their new places together keep
+//!   apart: no pair comes closer than 1/√2 of its separation in either formation (CAPT,
+//!   Turpin, Michael and Kumar 2014; the two-line proof is in `protocol/switching.rs`).
 //!   Its inputs are shared: the formation in force (offsets and heading), which id holds which
 //!   place in it, and the new command; so every robot that followed the team computes the same
 //!   assignment, bit for bit. The first formation uses the paper's fixed indices (k-th live id

@@ -1,8 +1,8 @@
 //! Formations in force and pending: commands, custom offsets, switching at a period boundary,
-//! and the least-travel assignment of places.
+//! and the least-squared-travel assignment of places.
 
 use super::*;
-use crate::geometry::norm;
+use crate::geometry::{norm, norm2};
 
 impl Protocol {
     /// Issues a formation switch: `formation` at `heading` with gain `epsilon`, effective
@@ -209,11 +209,16 @@ impl Protocol {
 
     /// Places for a new formation. Shared information, the same on every robot that followed
     /// the team: the formation in force (offsets, heading), the places held in it (by id) and
-    /// the new command. From that, the least-travel assignment (Hungarian, cost = distance
-    /// between a robot's old place and a new place, both centred, in the world frame). Least
-    /// travel mostly keeps the robots' neighbours, so the dependent robots' places of the first
-    /// formation ([`Protocol::start_in`]) carry over; rearranging them at a switch would send
-    /// robots across the team.
+    /// the new command. From that, the assignment of least squared travel (Hungarian, cost =
+    /// squared distance between a robot's old place and a new place, both centred, in the world
+    /// frame). Squared, not plain, distance is what keeps the robots apart on the way (Turpin,
+    /// Michael and Kumar's CAPT, 2014). At the optimum no two robots i, j gain by swapping
+    /// places; expanded, that is u·w ≥ 0 for u = a_i − a_j and w = b_i − b_j (old and new
+    /// places). On straight paths taken together, a_i + t(b_i − a_i), the pair's difference is
+    /// (1 − t)u + tw, and |(1 − t)u + tw|² ≥ ((1 − t)² + t²)·min(|u|, |w|)² ≥ min(|u|, |w|)²/2.
+    /// Least plain travel has no such bound: into a column it sends a robot from the flank to
+    /// the front past the robot already there. It also mostly keeps the robots' neighbours, so
+    /// the dependent robots' places of the first formation ([`Protocol::start_in`]) carry over.
     pub(super) fn assign(&mut self, new: &Formation, rotation: &Rotation, slot: u32) {
         let mut rows: heapless::Vec<u8, MAX_ROBOTS> = heapless::Vec::new();
         let mut out = [None; MAX_ROBOTS];
@@ -231,7 +236,7 @@ impl Protocol {
                     .and_then(|m| old.formation.world_offset(m.place as usize, &old.rotation))
                     .unwrap_or_else(Vec2::zeros);
                 let to = new.world_offset(c, rotation).unwrap_or_else(Vec2::zeros);
-                norm(from - to)
+                norm2(from - to)
             };
             if self
                 .hungarian
