@@ -7,7 +7,8 @@ use crate::config::MAX_SCAN_BEAMS;
 use crate::geometry::{Pose, Vec2};
 use crate::sensors::RangeScan;
 
-/// A narrow passage ahead.
+/// A narrow passage ahead: a slice of the way ahead whose widest usable interval is below the
+/// width asked for, and seen free (not only hidden behind something nearer).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Passage {
     /// The middle of the free gap, world frame, metres.
@@ -56,8 +57,8 @@ pub fn detect_narrow_passage(
     detect_narrow_passage_masked(scan, &BeamMask::NONE, pose, heading, min_width, lookahead)
 }
 
-/// [`detect_narrow_passage`] with the beams of `mask` read as "nothing there" (seen free up to
-/// the sensor's range).
+/// [`detect_narrow_passage`] with the beams of `mask` read as a teammate's: no return, free
+/// where the teammate stands, and room behind it for the width of the way, though not seen.
 #[must_use]
 pub fn detect_narrow_passage_masked(
     scan: &RangeScan,
@@ -152,7 +153,7 @@ pub fn detect_way_ahead_masked(
     struct SliceState {
         left_edge: f32,
         any: bool,
-        widest: Option<(f32, f32)>, // (width, lateral centre)
+        widest: Option<(f32, f32, bool)>, // (width, lateral centre, seen free)
     }
     let mut slices = [SliceState {
         left_edge: -half,
@@ -162,21 +163,23 @@ pub fn detect_way_ahead_masked(
     let lateral = Vec2::new(-h.y, h.x);
     let consider = |st: &mut SliceState, slice: usize, hi: f32, edge: bool| {
         let (lo, width) = (st.left_edge, hi - st.left_edge);
-        if width <= 0.0 || st.widest.is_some_and(|(w, _)| width <= w) {
+        if width <= 0.0 || st.widest.is_some_and(|(w, _, _)| width <= w) {
             return;
         }
         let mid = 0.5 * (lo + hi);
         let at = robot + h * ((slice as f32 + 0.5) * slice_len) + lateral * mid;
         // Between two returns, free unless the laser saw a surface there (a hidden gap, in the
         // shadow of something nearer, is room the team may use). Beyond the outermost return,
-        // free only where seen free: what lies behind a wall is unknown, not room.
-        let usable = match seen(scan, mask, pose, at) {
-            Seen::Free => true,
-            Seen::Hidden => !edge,
-            Seen::Occupied => false,
+        // free only where seen free: what lies behind a wall is unknown, not room. In a
+        // teammate's shadow, room either way: the teammate moves with the team.
+        let (usable, seen_free) = match seen(scan, mask, pose, at, slice_len) {
+            Seen::Free => (true, true),
+            Seen::Hidden => (!edge, false),
+            Seen::Shadow => (true, false),
+            Seen::Occupied => (false, false),
         };
         if usable {
-            st.widest = Some((width, mid));
+            st.widest = Some((width, mid, seen_free));
         }
     };
     for &key in pts.iter() {
@@ -197,7 +200,7 @@ pub fn detect_way_ahead_masked(
     // teammate whose beams the mask missed: nothing known of the way).
     let closes = |at: Vec2| {
         beam_toward(scan, mask, pose, at)
-            .is_some_and(|(r, dist)| r < scan.max_range && (r - dist).abs() <= slice_len)
+            .is_some_and(|(r, dist, _)| r < scan.max_range && (r - dist).abs() <= slice_len)
     };
     let mut way = WayAhead::default();
     let mut narrowest: Option<Passage> = None;
@@ -209,7 +212,7 @@ pub fn detect_way_ahead_masked(
         let mid_along = (slice as f32 + 0.5) * slice_len;
         // No usable interval at least the floor wide: nothing known to pass through (a wall
         // across the way, or all hidden). Not a passage: the way is blocked here.
-        let (width, mid) = st.widest.unwrap_or((0.0, 0.0));
+        let (width, mid, _) = st.widest.unwrap_or((0.0, 0.0, false));
         let at = Passage {
             centre: robot + h * mid_along + lateral * mid,
             width,
@@ -226,7 +229,14 @@ pub fn detect_way_ahead_masked(
         {
             way.blocked = Some(Passage { centre, ..at });
         }
-        if st.widest.is_some() && width < min_width && narrowest.is_none_or(|b| width < b.width) {
+        // Hidden room counts for the width of the way, but only room seen free is a place to
+        // steer to: in a teammate's shadow on a wall, the "gap" between the wall's returns lies
+        // behind the wall. A slice whose widest way is hidden is not reported (another robot
+        // may see it).
+        if st.widest.is_some_and(|(_, _, seen_free)| seen_free)
+            && width < min_width
+            && narrowest.is_none_or(|b| width < b.width)
+        {
             narrowest = Some(at);
         }
     }
@@ -239,17 +249,28 @@ pub fn detect_way_ahead_masked(
 /// What the laser knows of a point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Seen {
-    /// The beam toward it went beyond it.
+    /// The beam toward it went beyond it, and beyond the returns that bound its slice.
     Free,
-    /// The beam toward it ended there (within the beam's footprint): the point is on a surface.
+    /// The beam toward it ended there (within the beam's footprint) or just behind it, within
+    /// the returns' reach: the point is on, or bounded by, a surface.
     Occupied,
     /// The beam toward it ended short of it, or none points there: unknown.
     Hidden,
+    /// A teammate's beam (masked) passes it, well behind the teammate: unknown, but the teammate
+    /// moves with the team, so what it hides is room for the width of the way (never a narrowing
+    /// or a dead end of its making), though not a place seen free.
+    Shadow,
 }
 
-/// The range of the beam toward `at`, and the distance to it; `None` outside the field of
-/// view or for a beam without a valid range.
-fn beam_toward(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Option<(f32, f32)> {
+/// The range of the beam toward `at` as perception reads it (masked: the sensor's range), the
+/// distance to `at`, and the beam's index; `None` outside the field of view or for a beam
+/// without a valid range.
+fn beam_toward(
+    scan: &RangeScan,
+    mask: &BeamMask,
+    pose: Pose,
+    at: Vec2,
+) -> Option<(f32, f32, usize)> {
     let d = at - pose.position();
     let dist = crate::geometry::norm(d);
     let bearing =
@@ -265,18 +286,31 @@ fn beam_toward(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Optio
     }
     mask.range(scan, k as usize)
         .filter(|r| r.is_finite())
-        .map(|r| (r, dist))
+        .map(|r| (r, dist, k as usize))
 }
 
-/// What the beam toward `at` says of it.
-fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2) -> Seen {
+/// What the beam toward `at`, a point at the depth of a slice `slice_len` deep, says of it. A
+/// slice's intervals are bounded by returns up to a slice beyond it, so the point is seen free
+/// only if the beam went past those too: a surface within that reach behind the point is what
+/// bounds the interval (the far side of an obstacle the look-ahead cuts through, say), not room.
+fn seen(scan: &RangeScan, mask: &BeamMask, pose: Pose, at: Vec2, slice_len: f32) -> Seen {
     // Outside the field of view, or no valid range: unknown.
-    let Some((r, dist)) = beam_toward(scan, mask, pose, at) else {
+    let Some((r, dist, k)) = beam_toward(scan, mask, pose, at) else {
         return Seen::Hidden;
     };
     // A surface seen at a grazing angle spreads over the gap between two beams.
     let footprint = 0.05f32.max(2.0 * dist * scan.angle_increment);
-    if r >= scan.max_range || r > dist + footprint {
+    // A teammate's beam: the teammate is no obstacle where it stands (within a slice of its
+    // near side), but what lies behind it is not seen.
+    if mask.contains(k)
+        && scan
+            .ranges
+            .get(k)
+            .is_some_and(|&t| t + slice_len < dist - footprint)
+    {
+        return Seen::Shadow;
+    }
+    if r >= scan.max_range || r > dist + footprint + 1.5 * slice_len {
         Seen::Free
     } else if r >= dist - footprint {
         Seen::Occupied

@@ -177,6 +177,20 @@ fn narrow_gap_between_an_obstacle_and_a_wall() {
     // An obstacle in the open is not a passage either: there is room beside it.
     let open = cast(pose, &[(Vec2::new(2.5, 0.0), 0.3)], &[], 6.0);
     assert_eq!(detect_narrow_passage(&open, pose, 0.0, 1.5, 4.0), None);
+    // A teammate in the gap, its beams masked, is not what narrows it: the same passage. One
+    // well in front of it hides it: then the gap is not reported (another robot sees it).
+    for x in [1.5f32, 2.5, 3.0] {
+        let mate = (Vec2::new(x, 0.5), 0.2);
+        let scan = cast(pose, &[(Vec2::new(2.5, -0.3), 0.3), mate], &walls, 6.0);
+        let mask = mask_of(&scan, pose, &[mate]);
+        match detect_narrow_passage_masked(&scan, &mask, pose, 0.0, 1.5, 4.0) {
+            Some(q) => assert!(
+                (q.width - 1.0).abs() < 0.1 && (q.centre.y - 0.5).abs() < 0.1,
+                "{x}: {q:?}"
+            ),
+            None => assert!(x < 2.0, "{x}: the passage round a teammate in it is seen"),
+        }
+    }
 }
 
 #[test]
@@ -225,6 +239,80 @@ fn a_wall_across_with_a_slit_is_a_blocked_way_and_a_gap_is_not() {
 }
 
 #[test]
+fn a_wall_cut_by_the_look_ahead_is_no_gap() {
+    // A wall across the corridor's south part (the way is north of it) at the far edge of the
+    // look-ahead: range noise puts a few of its returns inside the window, most beyond. The
+    // room between the returns inside is not a gap (the beams end just behind it, on the wall):
+    // the only way is the north one, or none is reported yet. Several depths about the edge.
+    let pose = Pose::new(0.0, 0.0, 0.0);
+    let (lookahead, slices) = (4.0f32, 12.0f32);
+    for i in 0..12 {
+        let x = lookahead + lookahead / slices + 0.005 * (i as f32 - 6.0);
+        let walls = [
+            (Vec2::new(-1.0, 2.33), Vec2::new(12.0, 2.33)),
+            (Vec2::new(-1.0, -2.33), Vec2::new(12.0, -2.33)),
+            (Vec2::new(x, -2.33), Vec2::new(x, 0.97)),
+        ];
+        let mut scan = cast(pose, &[], &walls, 8.0);
+        for (k, r) in scan.ranges.iter_mut().enumerate() {
+            // A few returns short, most long: the few that fall inside are far apart.
+            *r += if k % 31 == 0 { -0.04 } else { 0.04 };
+        }
+        if let Some(p) = detect_narrow_passage(&scan, pose, 0.0, 3.0, lookahead) {
+            assert!(p.centre.y > 0.97 && p.centre.y < 2.33, "wall at {x}: {p:?}");
+        }
+    }
+}
+
+/// Beams of `scan` from `pose` that end on one of `discs` (centre, radius): a teammate mask.
+fn mask_of(scan: &RangeScan, pose: Pose, discs: &[(Vec2, f32)]) -> BeamMask {
+    let mut mask = BeamMask::NONE;
+    for (k, &r) in scan.ranges.iter().enumerate() {
+        let a = pose.theta + scan.angle_min + k as f32 * scan.angle_increment;
+        let hit = pose.position() + Vec2::new(a.cos(), a.sin()) * r;
+        if r < scan.max_range && discs.iter().any(|&(c, d)| (hit - c).norm() < d + 0.02) {
+            mask.insert(k);
+        }
+    }
+    mask
+}
+
+proptest! {
+    /// What lies behind a teammate is not seen: a robot in a corridor (walls at y = ±w), among
+    /// teammates whose beams are masked and a body that is not (a robot of another team),
+    /// never reports a passage centred beyond a wall, whatever it faces and whatever the
+    /// formation's width.
+    #[test]
+    fn a_masked_teammate_opens_no_way_through_the_wall_behind_it(
+        half_width in 1.2f32..2.6,
+        y in -0.8f32..0.8, theta in -0.5f32..0.5, heading in -0.4f32..0.4,
+        mates in proptest::collection::vec((0.5f32..4.0, -1.0f32..1.0, 0.15f32..0.3), 1..5),
+        other in (1.0f32..4.0, -1.0f32..1.0),
+        width in 1.0f32..4.0,
+    ) {
+        let pose = Pose::new(0.0, y * half_width, theta);
+        let walls = [
+            (Vec2::new(-2.0, half_width), Vec2::new(12.0, half_width)),
+            (Vec2::new(-2.0, -half_width), Vec2::new(12.0, -half_width)),
+        ];
+        let mates: Vec<_> = mates
+            .iter()
+            .map(|&(x, s, r)| (Vec2::new(x, s * (half_width - r - 0.05)), r))
+            .collect();
+        let mut bodies = mates.clone();
+        bodies.push((Vec2::new(other.0, other.1 * (half_width - 0.3)), 0.25));
+        let scan = cast(pose, &bodies, &walls, 8.0);
+        let mask = mask_of(&scan, pose, &mates);
+        let widths = Widths { min: width, floor: 0.7 };
+        let line = |d: f32| pose.position() + Vec2::new(d, 0.0);
+        let way = detect_way_ahead_masked(&scan, &mask, pose, heading, widths, 4.0, &line);
+        if let Some(p) = way.narrow {
+            prop_assert!(p.centre.y.abs() < half_width, "{:?}", p);
+        }
+    }
+}
+
+#[test]
 fn beam_mask_sets_and_clears() {
     let mut m = BeamMask::NONE;
     assert!(m.is_empty());
@@ -242,8 +330,10 @@ fn beam_mask_sets_and_clears() {
 }
 
 proptest! {
-    /// A masked beam reads exactly as a return at the sensor's range: both perception
-    /// functions give what they give for a copy of the scan with those beams set to it.
+    /// To the obstacle extractor a masked beam reads exactly as a return at the sensor's range:
+    /// it gives what it gives for a copy of the scan with those beams set to it. (The passage
+    /// detector reads it as free only where the teammate stands:
+    /// `a_masked_teammate_opens_no_way_through_the_wall_behind_it`.)
     #[test]
     fn a_mask_is_a_copy_with_max_range(
         x in -2.0f32..2.0, y in -2.0f32..2.0, theta in -3.2f32..3.2,
@@ -251,7 +341,6 @@ proptest! {
         walls in proptest::collection::vec((-5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0, -5.0f32..5.0), 0..3),
         masked in proptest::collection::vec(0usize..181, 0..60),
         nan_at in proptest::collection::vec(0usize..181, 0..3),
-        heading in -3.2f32..3.2, width in 0.5f32..3.0,
     ) {
         let pose = Pose::new(x, y, theta);
         let circles: Vec<_> = circles.iter().map(|&(a, b, r)| (Vec2::new(a, b), r)).collect();
@@ -273,10 +362,6 @@ proptest! {
         let rb = extract_obstacles(&copy, pose, &params, &mut b);
         prop_assert_eq!(ra, rb);
         prop_assert_eq!(format!("{a:?}"), format!("{b:?}"));
-        prop_assert_eq!(
-            detect_narrow_passage_masked(&scan, &mask, pose, heading, width, 3.0),
-            detect_narrow_passage(&copy, pose, heading, width, 3.0)
-        );
     }
 
     /// Every return of the scan lies inside an extracted obstacle (when nothing is dropped),
