@@ -426,6 +426,34 @@ fn teammate(id: u8, x: f32, y: f32, r: f32, v: Vec2) -> Obstacle {
 }
 
 #[test]
+fn a_legged_body_walks_out_of_a_teammates_margin_whichever_way_it_faces() {
+    // Recorded from host-sim (a diamond of Aibos in a corridor): a legged robot 0.42 m from a
+    // teammate, inside its safety circle, faces away from its goal (toward the teammate it
+    // localizes on) and is asked to walk away from the teammate. Its velocity opens the gap,
+    // but the velocity's part along its heading closes it a little: only a body that drives
+    // along its heading (wheeled) follows that part, so only such a body creeps.
+    let mate = teammate(3, 5.961, 0.987, 0.25, Vec2::new(-0.015, -0.012));
+    let obs = store(&[mate]);
+    let pose = Pose::new(6.218, 0.659, -1.343);
+    let goal = Vec2::new(6.907, 0.828);
+    let speed = |holonomic| {
+        let prm = AvoiderParams {
+            robot_radius: 0.15,
+            cruise_speed: 0.18,
+            holonomic,
+            ..AvoiderParams::default()
+        };
+        let mut av = Avoider::new_checked(prm).unwrap();
+        av.steer(Instant::ZERO, pose, Vec2::zeros(), goal, &obs)
+            .velocity()
+    };
+    let (legged, wheeled) = (speed(true), speed(false));
+    let away = (pose.position() - mate.core_point(pose.position())).normalize();
+    assert!(legged.norm() > 0.1 && legged.dot(&away) > 0.0, "{legged:?}");
+    assert!(wheeled.norm() <= 2e-3, "{wheeled:?}");
+}
+
+#[test]
 fn a_teammate_beyond_the_goal_is_not_on_the_way() {
     // The state of a legged robot in a column travelling 0.75 m from a wall (recorded from
     // host-sim): its target 0.24 m ahead, the teammate ahead 1.36 m away drifting back at

@@ -171,6 +171,7 @@ impl<const N: usize> Controller<N> {
         };
         let mut params = config.avoider;
         params.robot_radius = config.radius_m;
+        params.holonomic = matches!(config.body, BodySpec::Legged(_));
         Ok(init_fields!(slot; Self {
             protocol => |place| {
                 Protocol::init_in(place, protocol_config).map_err(ConfigError::Protocol)?

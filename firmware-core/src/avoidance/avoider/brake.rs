@@ -11,9 +11,10 @@ use crate::geometry::norm;
 impl Avoider {
     /// Rule 7, the braking barrier: scales the desired velocity down so that the robot closes on
     /// no obstacle's safety circle faster than it could stop before it, at `arrive_decel`:
-    /// closing speed ≤ √(2·a·(d − safety)). Checked both for the velocity itself (a legged body
-    /// steps along it) and for its part along the current heading (a wheeled body drives along its
-    /// heading while it turns onto the velocity). Nor more than the gap in one control period.
+    /// closing speed ≤ √(2·a·(d − safety)). Checked for the velocity itself (a legged body steps
+    /// along it) and, unless the body is holonomic, for its part along the current heading (a
+    /// wheeled body drives along its heading while it turns onto the velocity). Nor more than the
+    /// gap in one control period.
     /// The gap is counted from `brake_buffer` outside the safety circle; the closing speed counts
     /// the obstacle's own motion, except its motion away inside the safety circle. Scaling keeps the
     /// direction, so the body still turns onto the field while it slows.
@@ -66,6 +67,9 @@ impl Avoider {
                     (velocity, lambda_v, lambda_h) = (candidate, lv, lh);
                 }
             }
+        }
+        if self.params.holonomic {
+            lambda_h = 1.0;
         }
         let speed = norm(velocity);
         let mut lambda = lambda_v.min(lambda_h).clamp(0.0, 1.0);

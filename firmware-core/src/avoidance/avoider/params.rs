@@ -62,6 +62,11 @@ pub struct AvoiderParams {
     pub escape_time: Duration,
     /// Eq. 5's ρ and γ for each kind of obstacle.
     pub characters: Characters,
+    /// The body steps along any velocity, whichever way it faces (a legged body): the braking
+    /// barrier checks the velocity alone, not also its part along the heading, which only a
+    /// body that drives along its heading while it turns (a wheeled one) follows. The
+    /// Controller sets it from its body.
+    pub holonomic: bool,
 }
 
 impl Default for AvoiderParams {
@@ -89,6 +94,7 @@ impl Default for AvoiderParams {
             sense_memory: Duration::from_secs(5),
             escape_time: Duration::from_secs(3),
             characters: Characters::DEFAULT,
+            holonomic: false,
         }
     }
 }
