@@ -356,8 +356,8 @@ impl Mission {
         *count >= CONFIRM_SCANS
     }
 
-    /// One step: reads the team's events, the scan (with the beams its mask hides read as
-    /// "nothing there"), and the teammates' positions; asks, in `out`, for formation commands,
+    /// One step: reads the team's events, the scan (with the beams its mask marks read as a
+    /// teammate's), and the teammates' positions; asks, in `out`, for formation commands,
     /// events to send and what the team's events mean for the protocol.
     #[inline(never)] // Its scan reading's temporaries leave the stack before the step goes on.
     pub fn step(

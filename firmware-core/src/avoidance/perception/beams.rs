@@ -1,5 +1,5 @@
-//! A scan's beams as world points (one rotation recurrence a scan), and the mask that reads some
-//! beams as "nothing there".
+//! A scan's beams as world points (one rotation recurrence a scan), and the mask that marks some
+//! beams as a teammate's.
 
 use crate::config::MAX_SCAN_BEAMS;
 use crate::geometry::{Pose, Vec2};
@@ -8,10 +8,11 @@ use crate::sensors::RangeScan;
 /// Words of a [`BeamMask`]: one bit a beam.
 const MASK_WORDS: usize = MAX_SCAN_BEAMS.div_ceil(32);
 
-/// Beams of a scan to read as "nothing there" (as if at the sensor's `max_range`): the
-/// Controller hides its teammates' returns this way (a teammate is avoided as a moving obstacle,
-/// by its heartbeat, and must not narrow a passage). One bit a beam, 24 bytes, instead of a
-/// masked copy of the scan (724 bytes).
+/// Beams of a scan that are a teammate's: the Controller marks its teammates' returns this way
+/// (a teammate is avoided as a moving obstacle, by its heartbeat, and must not narrow a
+/// passage). The obstacle extractor reads a masked beam as "nothing there" (as if at the
+/// sensor's `max_range`); the passage detector as free where the teammate stands and a shadow
+/// behind it. One bit a beam, 24 bytes, instead of a masked copy of the scan (724 bytes).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct BeamMask {
     words: [u32; MASK_WORDS],

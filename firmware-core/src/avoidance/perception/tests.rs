@@ -1,5 +1,6 @@
 //! The perception's promises: posts become circles at their centres, walls segments, every return
-//! is covered, a mask is a copy with those beams at the sensor's range; passages are measured.
+//! is covered, a mask is (to the extractor) a copy with those beams at the sensor's range, and
+//! opens no way behind a teammate; passages are measured.
 
 use super::beams::Beams;
 use super::passage::sort_words;
