@@ -74,6 +74,30 @@ fn run(text: &str) -> Simulation {
     sim
 }
 
+/// A scene in "goals" mode: its header, then `robots` (from [`robot`]), then `rest` (obstacles).
+fn goals_scene(name: &str, robots: &[String], rest: &str) -> String {
+    format!(
+        "name = \"{name}\"\nduration_s = 40\ncontrol_hz = 20\nmode = \"goals\"\n{}{rest}",
+        robots.concat()
+    )
+}
+
+/// A dependent robot without a laser on the tracker, its belief off by the multiplicative
+/// `bias`: start (x, y, heading in degrees) and goal.
+fn robot(name: &str, body: &str, start: (f64, f64, f64), goal: (f64, f64), bias: f64) -> String {
+    format!(
+        r#"[[robots]]
+name = "{name}"
+role = "dependent"
+body = "{body}"
+start = {{ x = {:.3}, y = {:.3}, theta_deg = {:.1} }}
+goal = {{ x = {:.3}, y = {:.3} }}
+localization = {{ tracker = {{ noise_m = 0.01, bias = {bias} }} }}
+"#,
+        start.0, start.1, start.2, goal.0, goal.1
+    )
+}
+
 /// The least gap between the two bodies over the run (from the recorded trajectories).
 fn least_gap(sim: &Simulation) -> f64 {
     let rows = &sim.metrics.trajectories;
@@ -159,34 +183,13 @@ const PRESSED_M: f64 = 0.1505;
 #[test]
 fn a_pinned_pair_is_separated_within_a_few_seconds() {
     for (x, y) in [(0.0, 5.0), (5.0, 0.0), (-3.5, 3.5)] {
-        let text = format!(
-            r#"name = "pinned"
-duration_s = 40
-control_hz = 20
-mode = "goals"
-[[robots]]
-name = "A"
-role = "dependent"
-body = "aibo"
-start = {{ x = {:.3}, y = {:.3}, theta_deg = 0 }}
-goal = {{ x = {:.3}, y = {:.3} }}
-localization = {{ tracker = {{ noise_m = 0.01, bias = 0.1 }} }}
-[[robots]]
-name = "B"
-role = "dependent"
-body = "aibo"
-start = {{ x = {:.3}, y = {:.3}, theta_deg = 180 }}
-goal = {{ x = {:.3}, y = {:.3} }}
-localization = {{ tracker = {{ noise_m = 0.01, bias = -0.1 }} }}
-"#,
-            x - PRESSED_M,
-            y,
-            x + 3.0,
-            y,
-            x + PRESSED_M,
-            y,
-            x - 3.0,
-            y
+        let text = goals_scene(
+            "pinned",
+            &[
+                robot("A", "aibo", (x - PRESSED_M, y, 0.0), (x + 3.0, y), 0.1),
+                robot("B", "aibo", (x + PRESSED_M, y, 180.0), (x - 3.0, y), -0.1),
+            ],
+            "",
         );
         let sim = run(&text);
         // The gap over time, from the trajectories (every 0.1 s, both robots a row each).
@@ -318,35 +321,20 @@ fn a_touched_teammate_is_not_touched_again() {
                 let a = (bearing + 180.0 + approach - 90.0).to_radians();
                 let start = (goal.0 - 2.5 * a.cos(), goal.1 - 2.5 * a.sin());
                 for body in ["aibo", "pioneer"] {
-                    let text = format!(
-                        r#"name = "retouch"
-duration_s = 40
-control_hz = 20
-mode = "goals"
-[[robots]]
-name = "T"
-role = "dependent"
-body = "aibo"
-start = {{ x = {:.3}, y = {:.3}, theta_deg = 0 }}
-goal = {{ x = {:.3}, y = {:.3} }}
-localization = {{ tracker = {{ noise_m = 0.01, bias = {bias} }} }}
-[[robots]]
-name = "M"
-role = "dependent"
-body = "{body}"
-start = {{ x = {:.3}, y = {:.3}, theta_deg = {:.1} }}
-goal = {{ x = {:.3}, y = {:.3} }}
-localization = {{ tracker = {{ noise_m = 0.01, bias = 0.0 }} }}
-"#,
-                        parked.0,
-                        parked.1,
-                        parked.0 * (1.0 + bias),
-                        parked.1 * (1.0 + bias),
-                        start.0,
-                        start.1,
-                        a.to_degrees().rem_euclid(360.0),
-                        goal.0,
-                        goal.1
+                    let heading = a.to_degrees().rem_euclid(360.0);
+                    let text = goals_scene(
+                        "retouch",
+                        &[
+                            robot(
+                                "T",
+                                "aibo",
+                                (parked.0, parked.1, 0.0),
+                                (parked.0 * (1.0 + bias), parked.1 * (1.0 + bias)),
+                                bias,
+                            ),
+                            robot("M", body, (start.0, start.1, heading), goal, 0.0),
+                        ],
+                        "",
                     );
                     let sim = run(&text);
                     if sim.metrics.collisions > 1 {
@@ -383,28 +371,14 @@ fn a_touched_pillar_is_not_touched_again() {
                 for approach in [0.0f64, 90.0, 270.0] {
                     let a = (bearing + approach).to_radians();
                     let start = (goal.0 + 2.5 * a.cos(), goal.1 + 2.5 * a.sin());
-                    let text = format!(
-                        r#"name = "pillar"
-duration_s = 40
-control_hz = 20
-mode = "goals"
-[[robots]]
-name = "M"
-role = "dependent"
-body = "{body}"
-start = {{ x = {:.3}, y = {:.3}, theta_deg = {:.1} }}
-goal = {{ x = {:.3}, y = {:.3} }}
-localization = {{ tracker = {{ noise_m = 0.01, bias = {bias} }} }}
-[[obstacles]]
-circle = {{ x = {:.3}, y = {:.3}, r = 0.4 }}
-"#,
-                        start.0,
-                        start.1,
-                        (a.to_degrees() + 180.0).rem_euclid(360.0),
-                        goal.0,
-                        goal.1,
-                        pillar.0,
-                        pillar.1,
+                    let heading = (a.to_degrees() + 180.0).rem_euclid(360.0);
+                    let text = goals_scene(
+                        "pillar",
+                        &[robot("M", body, (start.0, start.1, heading), goal, bias)],
+                        &format!(
+                            "[[obstacles]]\ncircle = {{ x = {:.3}, y = {:.3}, r = 0.4 }}\n",
+                            pillar.0, pillar.1
+                        ),
                     );
                     let sim = run(&text);
                     let touches = events(&sim, "collision with");

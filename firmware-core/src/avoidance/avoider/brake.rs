@@ -68,9 +68,6 @@ impl Avoider {
                 }
             }
         }
-        if self.params.holonomic {
-            lambda_h = 1.0;
-        }
         let speed = norm(velocity);
         let mut lambda = lambda_v.min(lambda_h).clamp(0.0, 1.0);
         if lambda_v > 0.0 && lambda * speed < CREEP_SPEED && speed > 0.0 {
@@ -95,8 +92,9 @@ impl Avoider {
     }
 
     /// The braking barrier's factors for velocity `v`: (λ for `v` itself, λ for its part along
-    /// the heading `h`), each the largest in [0, 1] that keeps every closing speed within
-    /// min(√(2·a·gap), gap / period), gap counted from `brake_buffer` outside the safety circle.
+    /// the heading `h`, always 1 for a holonomic body, which does not follow that part), each the
+    /// largest in [0, 1] that keeps every closing speed within min(√(2·a·gap), gap / period), gap
+    /// counted from `brake_buffer` outside the safety circle.
     fn barrier(
         &self,
         v: Vec2,
@@ -106,7 +104,11 @@ impl Avoider {
         p: Vec2,
         period: f32,
     ) -> (f32, f32) {
-        let along = h * h.dot(&v);
+        let along = if self.params.holonomic {
+            Vec2::zeros()
+        } else {
+            h * h.dot(&v)
+        };
         let (mut lambda_v, mut lambda_h) = (1.0f32, 1.0f32);
         for (w, o) in work.iter().zip(obs) {
             if !w.in_range || w.d <= 1e-6 {
